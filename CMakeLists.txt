@@ -1,0 +1,37 @@
+cmake_minimum_required(VERSION 3.22)
+project(citypose VERSION 0.1.0 LANGUAGES CXX)
+
+# One build for the library, the server, the tools, the tests and the benchmarks.
+option(CITYPOSE_BUILD_TESTS "Build the GoogleTest suites (ctest)" ON)
+option(CITYPOSE_BUILD_BENCHMARKS "Build the speed/accuracy benchmarks in bench/" ON)
+option(CITYPOSE_WERROR "Treat compiler warnings as errors" ON)
+set(CITYPOSE_SANITIZE "" CACHE STRING "Sanitizer build: '', 'address' (ASan+UBSan) or 'thread' (TSan)")
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "" FORCE)
+endif()
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake /usr/share/cmake/geographiclib)
+include(CityposeHelpers)
+include(CityposeDependencies)
+
+if(CITYPOSE_BUILD_TESTS)
+  enable_testing()
+  include(GoogleTest)
+endif()
+
+add_subdirectory(core)
+add_subdirectory(proto)
+add_subdirectory(server)
+add_subdirectory(client)
+add_subdirectory(tools)
+if(CITYPOSE_BUILD_TESTS)
+  add_subdirectory(tests)
+endif()
+if(CITYPOSE_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()
