@@ -1,0 +1,69 @@
+#pragma once
+
+// The estimator's one entry point's inputs and outputs (DESIGN.md §3 in core types). The server,
+// citypose-localize and citypose-eval all fill a LocalizeQuery and read a LocalizeResult; the
+// JSON codec in proto/ converts between these and the wire.
+
+#include <Eigen/Core>
+#include <chrono>
+#include <map>
+#include <opencv2/core/mat.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "core/geo/camera.h"
+#include "core/geo/local_frame.h"
+
+namespace citypose {
+
+inline constexpr double kDefaultCameraHeightM = 1.6;
+
+// What the phone's sensors say.
+struct SensorPose {
+  LatLon position;
+  double height_above_ground_m = kDefaultCameraHeightM;
+  // Camera to local ENU (at `position`), from heading/pitch/roll or a quaternion.
+  Eigen::Matrix3d world_from_cam = Eigen::Matrix3d::Identity();
+  std::optional<double> horizontal_accuracy_m;  // 1-sigma, when the phone reports it
+  std::optional<double> heading_accuracy_deg;   // 1-sigma
+};
+
+enum class EstimateMode {
+  kPose,         // full 6-DoF
+  kOrientation,  // rotation only; keep the sensor position (clients with a good GNSS fix)
+};
+
+enum class LocalizeStatus {
+  kLocalized,        // position and rotation corrected
+  kOrientationOnly,  // rotation corrected, sensor position kept
+  kSensorOnly,       // nothing could be improved; the sensor pose is returned
+};
+const char* LocalizeStatusName(LocalizeStatus status);  // "LOCALIZED", ...
+
+struct LocalizeQuery {
+  cv::Mat image;         // decoded photo, 8-bit BGR (or grey), lens distortion removed
+  PinholeCamera camera;  // intrinsics in the pixels of `image`
+  SensorPose sensor;
+  EstimateMode mode = EstimateMode::kPose;
+  // Absolute deadline; the estimator checks it between stages and gives up with
+  // DeadlineExceeded. Unset: no deadline.
+  std::optional<std::chrono::steady_clock::time_point> deadline;
+};
+
+struct LocalizeResult {
+  LocalizeStatus status = LocalizeStatus::kSensorOnly;
+  LatLon position;
+  double height_above_ground_m = kDefaultCameraHeightM;
+  Eigen::Matrix3d world_from_cam = Eigen::Matrix3d::Identity();  // ENU at `position`
+  double log_likelihood = 0.0;
+  double confidence = 0.0;  // 0..1
+  // Why the status is what it is, in one sentence (e.g. "too few vertical line segments").
+  std::string message;
+  // Per-stage wall times in milliseconds, in pipeline order.
+  std::vector<std::pair<std::string, double>> timings_ms;
+  // Counters for diagnostics: "lineSegments", "hypotheses", ...
+  std::map<std::string, double> counters;
+};
+
+}  // namespace citypose
