@@ -5,6 +5,7 @@
 // JSON codec in proto/ converts between these and the wire.
 
 #include <Eigen/Core>
+#include <atomic>
 #include <chrono>
 #include <map>
 #include <opencv2/core/mat.hpp>
@@ -49,6 +50,9 @@ struct LocalizeQuery {
   // Absolute deadline; the estimator checks it between stages and gives up with
   // DeadlineExceeded. Unset: no deadline.
   std::optional<std::chrono::steady_clock::time_point> deadline;
+  // Set by the caller (e.g. when the client disconnects); checked between stages like the
+  // deadline. Not owned; may be null.
+  const std::atomic<bool>* cancelled = nullptr;
 };
 
 struct LocalizeResult {
