@@ -1,0 +1,123 @@
+#include "core/estimate/localizer.h"
+
+#include <chrono>
+#include <cmath>
+#include <utility>
+
+#include <Eigen/LU>
+
+namespace citypose {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// Times the stages and checks deadline / cancellation between them.
+class StageClock {
+ public:
+  StageClock(const LocalizeQuery& query, LocalizeResult* result)
+      : query_(query), result_(result), start_(Clock::now()) {}
+
+  // Records the time since the previous mark under `stage`.
+  void Mark(const char* stage) {
+    const Clock::time_point now = Clock::now();
+    result_->timings_ms.emplace_back(
+        stage, std::chrono::duration<double, std::milli>(now - start_).count());
+    start_ = now;
+  }
+
+  Status CheckBudget(const char* next_stage) const {
+    if (query_.cancelled != nullptr && query_.cancelled->load(std::memory_order_relaxed)) {
+      return CancelledError(std::string("cancelled before ") + next_stage);
+    }
+    if (query_.deadline.has_value() && Clock::now() >= *query_.deadline) {
+      return DeadlineExceededError(std::string("deadline exceeded before ") + next_stage);
+    }
+    return Status::Ok();
+  }
+
+ private:
+  const LocalizeQuery& query_;
+  LocalizeResult* result_;
+  Clock::time_point start_;
+};
+
+// The sensor pose as the answer: what every stage falls back to.
+LocalizeResult SensorOnlyResult(const LocalizeQuery& query) {
+  LocalizeResult result;
+  result.status = LocalizeStatus::kSensorOnly;
+  result.position = query.sensor.position;
+  result.height_above_ground_m = query.sensor.height_above_ground_m;
+  result.world_from_cam = query.sensor.world_from_cam;
+  return result;
+}
+
+}  // namespace
+
+bool LocalizerOptions::IsValid(std::string* error) const {
+  if (!lines.IsValid(error)) return false;
+  if (!(map_radius_m > 0.0 && map_radius_m <= 2000.0)) {
+    if (error != nullptr) *error = "map_radius_m must be in (0, 2000]";
+    return false;
+  }
+  return true;
+}
+
+Status ValidateLocalizeQuery(const LocalizeQuery& query) {
+  if (query.image.empty()) return InvalidArgumentError("image is empty");
+  if (query.image.depth() != CV_8U ||
+      (query.image.channels() != 1 && query.image.channels() != 3 &&
+       query.image.channels() != 4)) {
+    return InvalidArgumentError("image must be 8-bit grey, BGR or BGRA");
+  }
+  std::string error;
+  if (!query.camera.IsValid(&error)) return InvalidArgumentError("intrinsics: " + error);
+  if (query.camera.width != query.image.cols || query.camera.height != query.image.rows) {
+    return InvalidArgumentError("intrinsics are for a " + std::to_string(query.camera.width) +
+                                "x" + std::to_string(query.camera.height) + " image but the image is " +
+                                std::to_string(query.image.cols) + "x" +
+                                std::to_string(query.image.rows));
+  }
+  // A principal point far outside the image means the intrinsics belong to another crop/scale.
+  const double w = query.camera.width;
+  const double h = query.camera.height;
+  if (query.camera.cx < -0.5 * w || query.camera.cx > 1.5 * w || query.camera.cy < -0.5 * h ||
+      query.camera.cy > 1.5 * h) {
+    return InvalidArgumentError("intrinsics: principal point is far outside the image");
+  }
+  if (!IsValidLatLon(query.sensor.position.lat, query.sensor.position.lon)) {
+    return InvalidArgumentError("sensor position must be finite, latitude in [-90, 90] and "
+                                "longitude in [-180, 180]");
+  }
+  if (!std::isfinite(query.sensor.height_above_ground_m) ||
+      std::abs(query.sensor.height_above_ground_m) > 1000.0) {
+    return InvalidArgumentError("sensor height above ground must be finite and within 1 km");
+  }
+  const Eigen::Matrix3d& r = query.sensor.world_from_cam;
+  if (!r.allFinite() || !(r.transpose() * r).isIdentity(1e-6) ||
+      std::abs(r.determinant() - 1.0) > 1e-6) {
+    return InvalidArgumentError("sensor orientation is not a rotation matrix");
+  }
+  if (query.mode != EstimateMode::kPose && query.mode != EstimateMode::kOrientation) {
+    return InvalidArgumentError("estimate mode is unknown");
+  }
+  return Status::Ok();
+}
+
+StatusOr<LocalizeResult> Localize(const LocalizeQuery& query, const CityMap& map,
+                                  const LocalizerOptions& options) {
+  (void)map;  // The map query lands with core/map/city_map.h.
+  std::string error;
+  if (!options.IsValid(&error)) return InvalidArgumentError("localizer options: " + error);
+  if (Status status = ValidateLocalizeQuery(query); !status.ok()) return status;
+
+  LocalizeResult result = SensorOnlyResult(query);
+  StageClock clock(query, &result);
+  clock.Mark("validate");
+  if (Status status = clock.CheckBudget("line segments"); !status.ok()) return status;
+
+  // No estimation stage has landed yet: answer the sensor pose honestly.
+  result.message = "no estimation stage is implemented yet; the sensor pose is returned";
+  return result;
+}
+
+}  // namespace citypose

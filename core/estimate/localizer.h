@@ -1,0 +1,44 @@
+#pragma once
+
+// The estimator's one entry point (paper §3 end to end). The server's workers, citypose-localize
+// and the evaluators all call Localize(); nothing else in core is meant to be called per request.
+//
+// Stages, each timed into LocalizeResult::timings_ms and separated by deadline / cancellation
+// checks: validate -> map query -> line segments -> vertical (R_v) -> yaw (R_h) -> translation
+// -> scoring. A stage that cannot improve on the sensor keeps the sensor's value and says so in
+// `status` and `message`; only malformed input, missing coverage, deadline and cancellation are
+// errors.
+
+#include <string>
+
+#include "core/base/status.h"
+#include "core/estimate/localize_types.h"
+#include "core/vision/line_segments.h"
+
+namespace citypose {
+
+class CityMap;
+
+struct LocalizerOptions {
+  LineSegmentOptions lines;
+  // Radius of the map neighbourhood queried around the sensor position (façades for the yaw,
+  // corners for the translation). The sensor can be 16 m off and façades are seen from 100 m+.
+  double map_radius_m = 150.0;
+
+  bool IsValid(std::string* error) const;
+};
+
+// Checks a query without running anything: InvalidArgument for an empty or non-8-bit image,
+// intrinsics that are invalid or sized for another image, a sensor rotation that is not a
+// rotation, or a position / height that is not finite and in range.
+Status ValidateLocalizeQuery(const LocalizeQuery& query);
+
+// Photo + intrinsics + sensor pose + map -> pose with a quality status and diagnostics.
+// Errors: InvalidArgument (see ValidateLocalizeQuery, or invalid options), FailedPrecondition
+// (no map coverage at the sensor position), DeadlineExceeded / Cancelled (query.deadline /
+// query.cancelled, checked between stages), Internal (a bug or a library failure).
+// Thread-safe: `map` is only read; concurrent calls need no locking.
+StatusOr<LocalizeResult> Localize(const LocalizeQuery& query, const CityMap& map,
+                                  const LocalizerOptions& options);
+
+}  // namespace citypose
