@@ -1,0 +1,312 @@
+#include "core/map/facade_index.h"
+
+#include <algorithm>
+#include <cmath>
+#include <utility>
+
+namespace citypose {
+namespace {
+
+// Keeps every façade strictly inside the grid, so rays need no special case at its border.
+constexpr double kGridMargin = 1.0;
+// Automatic cell edge = this times sqrt(box area / façades), i.e. about one façade per cell
+// area; measured best on the Lower East Side neighbourhoods (bench/map_bench.cc).
+constexpr double kAutoCellFactor = 1.0;
+
+}  // namespace
+
+bool FacadeIndexOptions::IsValid(std::string* why) const {
+  auto fail = [&](const char* message) {
+    if (why != nullptr) *why = message;
+    return false;
+  };
+  if (!std::isfinite(cell_size_m) || cell_size_m < 0.0) {
+    return fail("cell_size_m must be finite and >= 0 (0 = automatic)");
+  }
+  if (!std::isfinite(min_cell_size_m) || min_cell_size_m <= 0.0) {
+    return fail("min_cell_size_m must be finite and > 0");
+  }
+  if (!std::isfinite(max_cell_size_m) || max_cell_size_m < min_cell_size_m) {
+    return fail("max_cell_size_m must be finite and >= min_cell_size_m");
+  }
+  if (max_cells < 1) return fail("max_cells must be >= 1");
+  return true;
+}
+
+StatusOr<FacadeIndex> FacadeIndex::Build(std::span<const Facade> facades,
+                                         const FacadeIndexOptions& options) {
+  std::string why;
+  if (!options.IsValid(&why)) return InvalidArgumentError("FacadeIndexOptions: " + why);
+  if (facades.size() >= kNoFacade) return InvalidArgumentError("too many façades for one index");
+  FacadeIndex index;
+  if (facades.empty()) return index;
+
+  double min_x = std::numeric_limits<double>::infinity(), min_y = min_x;
+  double max_x = -min_x, max_y = -min_x;
+  index.segments_.reserve(facades.size());
+  for (size_t i = 0; i < facades.size(); ++i) {
+    const Facade& f = facades[i];
+    if (!f.a.allFinite() || !f.b.allFinite() || !std::isfinite(f.height_m) ||
+        !std::isfinite(f.min_height_m)) {
+      return InvalidArgumentError("façade " + std::to_string(i) + " is not finite");
+    }
+    index.segments_.push_back({f.a, f.b, f.height_m, f.min_height_m, f.building});
+    min_x = std::min({min_x, f.a.x(), f.b.x()});
+    max_x = std::max({max_x, f.a.x(), f.b.x()});
+    min_y = std::min({min_y, f.a.y(), f.b.y()});
+    max_y = std::max({max_y, f.a.y(), f.b.y()});
+    index.max_height_ = std::max(index.max_height_, f.height_m);
+  }
+  min_x -= kGridMargin;
+  min_y -= kGridMargin;
+  max_x += kGridMargin;
+  max_y += kGridMargin;
+  const double w = max_x - min_x;
+  const double h = max_y - min_y;
+
+  double cell = options.cell_size_m;
+  if (cell == 0.0) {
+    cell = kAutoCellFactor * std::sqrt(w * h / static_cast<double>(facades.size()));
+    cell = std::clamp(cell, options.min_cell_size_m, options.max_cell_size_m);
+  }
+  auto cells_for = [&](double c) {
+    return static_cast<double>(std::ceil(w / c)) * static_cast<double>(std::ceil(h / c));
+  };
+  while (cells_for(cell) > static_cast<double>(options.max_cells)) cell *= 1.25;
+  index.cell_ = cell;
+  index.inv_cell_ = 1.0 / cell;
+  index.x0_ = min_x;
+  index.y0_ = min_y;
+  index.nx_ = std::max(1, static_cast<int>(std::ceil(w / cell)));
+  index.ny_ = std::max(1, static_cast<int>(std::ceil(h / cell)));
+  const size_t num_cells = static_cast<size_t>(index.nx_) * static_cast<size_t>(index.ny_);
+
+  // Conservative rasterisation: a façade goes into every cell whose box, grown by kCellPadding,
+  // its segment touches (bounding-box overlap, then the segment's line separating the box).
+  auto for_each_cell = [&](const Segment& s, auto&& emit) {
+    const double pad = kCellPadding;
+    const auto col = [&](double x) {
+      return std::clamp(static_cast<int>(std::floor((x - index.x0_) * index.inv_cell_)), 0,
+                        index.nx_ - 1);
+    };
+    const auto row = [&](double y) {
+      return std::clamp(static_cast<int>(std::floor((y - index.y0_) * index.inv_cell_)), 0,
+                        index.ny_ - 1);
+    };
+    const int ix0 = col(std::min(s.a.x(), s.b.x()) - pad);
+    const int ix1 = col(std::max(s.a.x(), s.b.x()) + pad);
+    const int iy0 = row(std::min(s.a.y(), s.b.y()) - pad);
+    const int iy1 = row(std::max(s.a.y(), s.b.y()) + pad);
+    const double ex = s.b.x() - s.a.x();
+    const double ey = s.b.y() - s.a.y();
+    for (int iy = iy0; iy <= iy1; ++iy) {
+      const double cy0 = index.y0_ + iy * cell - pad;
+      const double cy1 = index.y0_ + (iy + 1) * cell + pad;
+      for (int ix = ix0; ix <= ix1; ++ix) {
+        const double cx0 = index.x0_ + ix * cell - pad;
+        const double cx1 = index.x0_ + (ix + 1) * cell + pad;
+        int positive = 0;
+        int negative = 0;
+        for (const double cx : {cx0, cx1}) {
+          for (const double cy : {cy0, cy1}) {
+            const double side = ex * (cy - s.a.y()) - ey * (cx - s.a.x());
+            positive += side > 0.0;
+            negative += side < 0.0;
+          }
+        }
+        if (positive == 4 || negative == 4) continue;
+        emit(static_cast<size_t>(iy) * static_cast<size_t>(index.nx_) + static_cast<size_t>(ix));
+      }
+    }
+  };
+
+  index.cell_begin_.assign(num_cells + 1, 0);
+  index.cell_max_height_.assign(num_cells, 0.0);
+  for (const Segment& s : index.segments_) {
+    for_each_cell(s, [&](size_t c) {
+      ++index.cell_begin_[c + 1];
+      index.cell_max_height_[c] = std::max(index.cell_max_height_[c], s.height_m);
+    });
+  }
+  for (size_t c = 0; c < num_cells; ++c) index.cell_begin_[c + 1] += index.cell_begin_[c];
+  index.items_.resize(index.cell_begin_[num_cells]);
+  std::vector<uint32_t> fill(index.cell_begin_.begin(), index.cell_begin_.end() - 1);
+  for (uint32_t id = 0; id < index.segments_.size(); ++id) {
+    for_each_cell(index.segments_[id], [&](size_t c) { index.items_[fill[c]++] = id; });
+  }
+  return index;
+}
+
+bool FacadeIndex::RayLimit(const Eigen::Vector2d& origin, const Eigen::Vector2d& direction,
+                           double max_distance_m, double* t_max) {
+  if (!origin.allFinite() || !direction.allFinite()) return false;
+  const double norm = direction.norm();
+  if (!(norm > 0.0) || std::isnan(max_distance_m) || max_distance_m < 0.0) return false;
+  *t_max = max_distance_m / norm;  // +inf stays +inf
+  return true;
+}
+
+RayHit FacadeIndex::MakeHit(const Eigen::Vector2d& origin, const Eigen::Vector2d& direction,
+                            uint32_t id, double t, bool front) const {
+  RayHit hit;
+  hit.facade = id;
+  hit.t = t;
+  hit.distance_m = t * direction.norm();
+  hit.point = origin + t * direction;
+  hit.front_facing = front;
+  return hit;
+}
+
+std::optional<RayHit> FacadeIndex::FirstHit(const Eigen::Vector2d& origin,
+                                            const Eigen::Vector2d& direction,
+                                            double max_distance_m) const {
+  double t_max = 0.0;
+  if (!RayLimit(origin, direction, max_distance_m, &t_max)) return std::nullopt;
+  uint32_t best_id = kNoFacade;
+  double best_t = 0.0;
+  bool best_front = false;
+  VisitCells(origin, direction, t_max, [&](uint32_t cell, double, double t_exit, bool) {
+    for (uint32_t k = cell_begin_[cell]; k < cell_begin_[cell + 1]; ++k) {
+      const uint32_t id = items_[k];
+      const Segment& s = segments_[id];
+      double t = 0.0;
+      bool front = false;
+      if (!IntersectRaySegment(origin, direction, s.a, s.b, &t, &front)) continue;
+      // Hits past this cell's interval wait: a later cell may hold a closer one.
+      if (t < 0.0 || t > t_exit) continue;
+      if (best_id == kNoFacade || Before(t, front, id, best_t, best_front, best_id)) {
+        best_id = id;
+        best_t = t;
+        best_front = front;
+      }
+    }
+    return best_id == kNoFacade;
+  });
+  if (best_id == kNoFacade) return std::nullopt;
+  return MakeHit(origin, direction, best_id, best_t, best_front);
+}
+
+std::optional<RayHit> FacadeIndex::FirstHitBruteForce(const Eigen::Vector2d& origin,
+                                                      const Eigen::Vector2d& direction,
+                                                      double max_distance_m) const {
+  double t_max = 0.0;
+  if (!RayLimit(origin, direction, max_distance_m, &t_max)) return std::nullopt;
+  uint32_t best_id = kNoFacade;
+  double best_t = 0.0;
+  bool best_front = false;
+  for (uint32_t id = 0; id < segments_.size(); ++id) {
+    double t = 0.0;
+    bool front = false;
+    if (!IntersectRaySegment(origin, direction, segments_[id].a, segments_[id].b, &t, &front)) {
+      continue;
+    }
+    if (t < 0.0 || t > t_max) continue;
+    if (best_id == kNoFacade || Before(t, front, id, best_t, best_front, best_id)) {
+      best_id = id;
+      best_t = t;
+      best_front = front;
+    }
+  }
+  if (best_id == kNoFacade) return std::nullopt;
+  return MakeHit(origin, direction, best_id, best_t, best_front);
+}
+
+ColumnCast FacadeIndex::CastColumn(const Eigen::Vector2d& origin, const Eigen::Vector2d& direction,
+                                   double camera_height_m, double max_distance_m) const {
+  ColumnCast out;
+  double t_max = 0.0;
+  if (!RayLimit(origin, direction, max_distance_m, &t_max) || !std::isfinite(camera_height_m)) {
+    return out;
+  }
+  const double c = camera_height_m;
+  // Upper bound of (h - c) / t over t in [t_lo, t_max] for walls no taller than h_max: at the
+  // near end when h_max >= c, at the far end otherwise (the tangent then rises towards 0).
+  const auto bound = [&](double h_max, double t_lo) {
+    const double dh = h_max - c;
+    if (dh >= 0.0) return t_lo > 0.0 ? dh / t_lo : std::numeric_limits<double>::infinity();
+    return dh / t_max;  // t_max may be inf: bound 0 (-0.0 compares equal, fine)
+  };
+  uint32_t near_id = kNoFacade;
+  double near_t = 0.0;
+  bool near_front = false;
+  VisitCells(origin, direction, t_max,
+             [&](uint32_t cell, double t_enter, double t_exit, bool last) {
+               if (near_id != kNoFacade) {
+                 if (bound(max_height_, t_enter) <= out.top_tan)
+                   return false;  // nothing further can rise
+                 if (bound(cell_max_height_[cell], t_enter) <= out.top_tan) return true;
+               }
+               const bool had_nearest = near_id != kNoFacade;
+               for (uint32_t k = cell_begin_[cell]; k < cell_begin_[cell + 1]; ++k) {
+                 const uint32_t id = items_[k];
+                 const Segment& s = segments_[id];
+                 double t = 0.0;
+                 bool front = false;
+                 if (!IntersectRaySegment(origin, direction, s.a, s.b, &t, &front)) continue;
+                 // Each crossing is owned by exactly one cell: [t_enter, t_exit), closed in the
+                 // last.
+                 if (t < t_enter || t > t_exit || (t == t_exit && !last)) continue;
+                 ++out.num_hits;
+                 if (!had_nearest &&
+                     (near_id == kNoFacade || Before(t, front, id, near_t, near_front, near_id))) {
+                   near_id = id;
+                   near_t = t;
+                   near_front = front;
+                 }
+                 const double tan = (s.height_m - c) / t;
+                 if (tan > out.top_tan) {
+                   out.top_tan = tan;
+                   out.top_t = t;
+                   out.top_facade = id;
+                 }
+               }
+               return true;
+             });
+  if (near_id != kNoFacade) {
+    out.nearest = MakeHit(origin, direction, near_id, near_t, near_front);
+    out.foot_tan = (segments_[near_id].min_height_m - c) / near_t;
+  }
+  return out;
+}
+
+std::optional<uint32_t> FacadeIndex::BuildingContaining(const Eigen::Vector2d& point) const {
+  if (nx_ == 0 || !point.allFinite()) return std::nullopt;
+  const double gx = (point.x() - x0_) * inv_cell_;
+  const double gy = (point.y() - y0_) * inv_cell_;
+  if (gx < 0.0 || gy < 0.0 || gx >= nx_ || gy >= ny_) return std::nullopt;  // margin: outside
+  const int ix0 = static_cast<int>(gx);
+  const int iy = static_cast<int>(gy);
+  // Crossing parity per building along the +x half-line; each crossing is counted in the one
+  // cell that contains its x (the segment is stored there, padding covers the rounding).
+  std::vector<std::pair<uint32_t, bool>> parity;
+  for (int ix = ix0; ix < nx_; ++ix) {
+    const uint32_t cell = static_cast<uint32_t>(iy * nx_ + ix);
+    for (uint32_t k = cell_begin_[cell]; k < cell_begin_[cell + 1]; ++k) {
+      const Segment& s = segments_[items_[k]];
+      if ((s.a.y() > point.y()) == (s.b.y() > point.y())) continue;
+      const double x = s.a.x() + (point.y() - s.a.y()) * (s.b.x() - s.a.x()) / (s.b.y() - s.a.y());
+      if (!(x > point.x())) continue;
+      const int owner = std::clamp(static_cast<int>(std::floor((x - x0_) * inv_cell_)), 0, nx_ - 1);
+      if (owner != ix) continue;
+      auto it = std::find_if(parity.begin(), parity.end(),
+                             [&](const auto& p) { return p.first == s.building; });
+      if (it == parity.end()) {
+        parity.emplace_back(s.building, true);
+      } else {
+        it->second = !it->second;
+      }
+    }
+  }
+  std::optional<uint32_t> inside;
+  for (const auto& [building, odd] : parity) {
+    if (odd && (!inside || building < *inside)) inside = building;
+  }
+  return inside;
+}
+
+size_t FacadeIndex::ByteSize() const {
+  return segments_.capacity() * sizeof(Segment) + cell_begin_.capacity() * sizeof(uint32_t) +
+         items_.capacity() * sizeof(uint32_t) + cell_max_height_.capacity() * sizeof(double);
+}
+
+}  // namespace citypose
