@@ -1,1 +1,34 @@
 # proto: see README.md
+
+# --- citypose_proto (service engineer): the wire contract and its one JSON codec -------------
+# Generated C++ for localize.proto. Only tests (and any client that wants typed messages) use
+# it: the codec itself is nlohmann-json, and the test proves both agree. Built without
+# citypose_set_warnings because protoc's output is not ours to fix; consumers see it as SYSTEM.
+add_library(citypose_proto_pb STATIC ${CMAKE_CURRENT_SOURCE_DIR}/citypose/v1/localize.proto)
+protobuf_generate(TARGET citypose_proto_pb LANGUAGE cpp
+                  IMPORT_DIRS ${CMAKE_CURRENT_SOURCE_DIR}
+                  PROTOC_OUT_DIR ${CMAKE_CURRENT_BINARY_DIR}/generated)
+target_include_directories(citypose_proto_pb SYSTEM PUBLIC ${CMAKE_CURRENT_BINARY_DIR}/generated)
+target_link_libraries(citypose_proto_pb PUBLIC protobuf::libprotobuf)
+
+add_library(citypose_proto STATIC
+  ${CMAKE_CURRENT_SOURCE_DIR}/api_error.cc
+  ${CMAKE_CURRENT_SOURCE_DIR}/localize_codec.cc
+  ${CMAKE_CURRENT_SOURCE_DIR}/image_decode.cc)
+target_include_directories(citypose_proto PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(citypose_proto PUBLIC citypose_estimate citypose_geo nlohmann_json::nlohmann_json
+                                            opencv_core opencv_imgcodecs)
+citypose_set_warnings(citypose_proto)
+
+if(CITYPOSE_BUILD_TESTS)
+  foreach(test_name localize_codec_test image_decode_test localize_proto_test)
+    add_executable(proto_${test_name} ${CMAKE_CURRENT_SOURCE_DIR}/${test_name}.cc)
+    target_link_libraries(proto_${test_name} PRIVATE citypose_proto citypose_proto_pb
+                                                     GTest::gtest GTest::gtest_main GTest::gmock)
+    target_compile_definitions(proto_${test_name} PRIVATE
+      CITYPOSE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+    citypose_set_warnings(proto_${test_name})
+    gtest_discover_tests(proto_${test_name} TEST_PREFIX "proto/${test_name}." DISCOVERY_TIMEOUT 60)
+  endforeach()
+endif()
+# --- end citypose_proto ----------------------------------------------------------------------
