@@ -1,10 +1,9 @@
 #include "core/estimate/localizer.h"
 
+#include <Eigen/LU>
 #include <chrono>
 #include <cmath>
 #include <utility>
-
-#include <Eigen/LU>
 
 namespace citypose {
 namespace {
@@ -24,6 +23,9 @@ class StageClock {
         stage, std::chrono::duration<double, std::milli>(now - start_).count());
     start_ = now;
   }
+
+  // Starts the next stage without recording (when a stage reported its own substage times).
+  void Restart() { start_ = Clock::now(); }
 
   Status CheckBudget(const char* next_stage) const {
     if (query_.cancelled != nullptr && query_.cancelled->load(std::memory_order_relaxed)) {
@@ -54,7 +56,7 @@ LocalizeResult SensorOnlyResult(const LocalizeQuery& query) {
 }  // namespace
 
 bool LocalizerOptions::IsValid(std::string* error) const {
-  if (!lines.IsValid(error)) return false;
+  if (!lines.IsValid(error) || !orientation.IsValid(error)) return false;
   if (!(map_radius_m > 0.0 && map_radius_m <= 2000.0)) {
     if (error != nullptr) *error = "map_radius_m must be in (0, 2000]";
     return false;
@@ -65,15 +67,14 @@ bool LocalizerOptions::IsValid(std::string* error) const {
 Status ValidateLocalizeQuery(const LocalizeQuery& query) {
   if (query.image.empty()) return InvalidArgumentError("image is empty");
   if (query.image.depth() != CV_8U ||
-      (query.image.channels() != 1 && query.image.channels() != 3 &&
-       query.image.channels() != 4)) {
+      (query.image.channels() != 1 && query.image.channels() != 3 && query.image.channels() != 4)) {
     return InvalidArgumentError("image must be 8-bit grey, BGR or BGRA");
   }
   std::string error;
   if (!query.camera.IsValid(&error)) return InvalidArgumentError("intrinsics: " + error);
   if (query.camera.width != query.image.cols || query.camera.height != query.image.rows) {
-    return InvalidArgumentError("intrinsics are for a " + std::to_string(query.camera.width) +
-                                "x" + std::to_string(query.camera.height) + " image but the image is " +
+    return InvalidArgumentError("intrinsics are for a " + std::to_string(query.camera.width) + "x" +
+                                std::to_string(query.camera.height) + " image but the image is " +
                                 std::to_string(query.image.cols) + "x" +
                                 std::to_string(query.image.rows));
   }
@@ -85,8 +86,9 @@ Status ValidateLocalizeQuery(const LocalizeQuery& query) {
     return InvalidArgumentError("intrinsics: principal point is far outside the image");
   }
   if (!IsValidLatLon(query.sensor.position.lat, query.sensor.position.lon)) {
-    return InvalidArgumentError("sensor position must be finite, latitude in [-90, 90] and "
-                                "longitude in [-180, 180]");
+    return InvalidArgumentError(
+        "sensor position must be finite, latitude in [-90, 90] and "
+        "longitude in [-180, 180]");
   }
   if (!std::isfinite(query.sensor.height_above_ground_m) ||
       std::abs(query.sensor.height_above_ground_m) > 1000.0) {
@@ -105,7 +107,9 @@ Status ValidateLocalizeQuery(const LocalizeQuery& query) {
 
 StatusOr<LocalizeResult> Localize(const LocalizeQuery& query, const CityMap& map,
                                   const LocalizerOptions& options) {
-  (void)map;  // The map query lands with core/map/city_map.h.
+  // TODO(issue 4): query map.QueryNeighbourhood() for façades and pass a FacadeRayCast once
+  // core/map/city_map.h lands; until then the yaw stage has no façades and keeps the heading.
+  (void)map;
   std::string error;
   if (!options.IsValid(&error)) return InvalidArgumentError("localizer options: " + error);
   if (Status status = ValidateLocalizeQuery(query); !status.ok()) return status;
@@ -113,10 +117,37 @@ StatusOr<LocalizeResult> Localize(const LocalizeQuery& query, const CityMap& map
   LocalizeResult result = SensorOnlyResult(query);
   StageClock clock(query, &result);
   clock.Mark("validate");
-  if (Status status = clock.CheckBudget("line segments"); !status.ok()) return status;
 
-  // No estimation stage has landed yet: answer the sensor pose honestly.
-  result.message = "no estimation stage is implemented yet; the sensor pose is returned";
+  if (Status status = clock.CheckBudget("line segments"); !status.ok()) return status;
+  StatusOr<std::vector<LineSegment>> segments = DetectLineSegments(query.image, options.lines);
+  if (!segments.ok()) return segments.status();
+  clock.Mark("lines");
+  result.counters["lineSegments"] = static_cast<double>(segments->size());
+
+  if (Status status = clock.CheckBudget("orientation"); !status.ok()) return status;
+  const FacadeRayCast no_map;
+  StatusOr<OrientationEstimate> orientation = EstimateOrientation(
+      *segments, query.camera, query.sensor.world_from_cam, no_map, options.orientation);
+  if (!orientation.ok()) return orientation.status();
+  for (const auto& [stage, ms] : orientation->timings_ms) result.timings_ms.emplace_back(stage, ms);
+  clock.Restart();
+  result.counters["verticalCandidates"] = orientation->vertical.candidates;
+  result.counters["verticalInliers"] = orientation->vertical.inliers;
+  result.counters["horizontalCandidates"] = orientation->yaw.candidates;
+  result.counters["yawHypotheses"] = orientation->yaw.hypotheses;
+  result.counters["yawInliers"] = orientation->yaw.inliers;
+  result.counters["hypotheses"] = orientation->yaw.hypotheses;
+
+  result.message = orientation->message;
+  if (orientation->AnyCorrection()) {
+    result.status = LocalizeStatus::kOrientationOnly;
+    result.world_from_cam = orientation->world_from_cam;
+  }
+  if (query.mode == EstimateMode::kPose) {
+    // The translation stage (issue 6) has not landed: the full-pose request gets the corrected
+    // rotation with the sensor position, and says so.
+    result.message += "; translation is not implemented yet, the sensor position is kept";
+  }
   return result;
 }
 

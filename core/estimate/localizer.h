@@ -13,6 +13,7 @@
 
 #include "core/base/status.h"
 #include "core/estimate/localize_types.h"
+#include "core/estimate/orientation.h"
 #include "core/vision/line_segments.h"
 
 namespace citypose {
@@ -21,6 +22,7 @@ class CityMap;
 
 struct LocalizerOptions {
   LineSegmentOptions lines;
+  OrientationOptions orientation;
   // Radius of the map neighbourhood queried around the sensor position (façades for the yaw,
   // corners for the translation). The sensor can be 16 m off and façades are seen from 100 m+.
   double map_radius_m = 150.0;

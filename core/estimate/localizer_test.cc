@@ -3,7 +3,9 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <cmath>
 #include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "core/geo/rotation.h"
 
@@ -58,8 +60,7 @@ TEST(LocalizerTest, RejectsBadIntrinsicsAndPose) {
 TEST(LocalizerTest, RejectsInvalidOptions) {
   LocalizerOptions options;
   options.map_radius_m = -1.0;
-  EXPECT_EQ(Localize(ValidQuery(), NoMap(), options).status().code(),
-            StatusCode::kInvalidArgument);
+  EXPECT_EQ(Localize(ValidQuery(), NoMap(), options).status().code(), StatusCode::kInvalidArgument);
 }
 
 TEST(LocalizerTest, HonoursCancellationAndDeadline) {
@@ -70,6 +71,41 @@ TEST(LocalizerTest, HonoursCancellationAndDeadline) {
   query = ValidQuery();
   query.deadline = std::chrono::steady_clock::now() - std::chrono::seconds(1);
   EXPECT_EQ(Localize(query, NoMap(), {}).status().code(), StatusCode::kDeadlineExceeded);
+}
+
+TEST(LocalizerTest, BlankPhotoKeepsTheSensorPoseAndSaysWhy) {
+  LocalizeQuery query = ValidQuery();
+  StatusOr<LocalizeResult> result = Localize(query, NoMap(), {});
+  ASSERT_TRUE(result.ok()) << result.status().ToString();
+  EXPECT_EQ(result->status, LocalizeStatus::kSensorOnly);
+  EXPECT_TRUE(result->world_from_cam.isApprox(query.sensor.world_from_cam));
+  EXPECT_NE(result->message.find("too few"), std::string::npos) << result->message;
+  ASSERT_GE(result->timings_ms.size(), 3u);
+  EXPECT_EQ(result->timings_ms[1].first, "lines");
+}
+
+// A synthetic photo of a grid of vertical and horizontal bars seen with pitch and roll errors:
+// the vertical stage must correct pitch and roll, and a full-pose request must say that the
+// translation is not there yet.
+TEST(LocalizerTest, CorrectsPitchAndRollFromAPhoto) {
+  LocalizeQuery query = ValidQuery();
+  const Eigen::Matrix3d truth = WorldFromCamFromHeadingPitchRoll({130.0, 0.0, 0.0});
+  query.sensor.world_from_cam = WorldFromCamFromHeadingPitchRoll({130.0, 2.0, -3.0});
+  query.mode = EstimateMode::kPose;
+  // Level camera: vertical 3D lines are vertical image lines.
+  query.image.setTo(cv::Scalar(40, 40, 40));
+  for (int x = 40; x < 640; x += 60) {
+    cv::rectangle(query.image, cv::Rect(x, 30, 12, 420), cv::Scalar(220, 220, 220), cv::FILLED);
+  }
+  StatusOr<LocalizeResult> result = Localize(query, NoMap(), {});
+  ASSERT_TRUE(result.ok()) << result.status().ToString();
+  EXPECT_EQ(result->status, LocalizeStatus::kOrientationOnly) << result->message;
+  const Eigen::Vector3d up = result->world_from_cam.transpose() * Eigen::Vector3d::UnitZ();
+  const Eigen::Vector3d true_up = truth.transpose() * Eigen::Vector3d::UnitZ();
+  EXPECT_LT(RadToDeg(std::acos(std::min(1.0, up.dot(true_up)))), 0.2);
+  EXPECT_NE(result->message.find("translation is not implemented"), std::string::npos)
+      << result->message;
+  EXPECT_GT(result->counters.at("verticalInliers"), 10);
 }
 
 }  // namespace

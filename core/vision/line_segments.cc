@@ -20,8 +20,10 @@ double ToOriginal(double u_scaled, double scale) { return (u_scaled + 0.5) / sca
 
 const char* LineDetectorName(LineDetector detector) {
   switch (detector) {
-    case LineDetector::kLsd: return "lsd";
-    case LineDetector::kFastLineDetector: return "fld";
+    case LineDetector::kLsd:
+      return "lsd";
+    case LineDetector::kFastLineDetector:
+      return "fld";
   }
   return "lsd";
 }
@@ -49,8 +51,8 @@ StatusOr<std::vector<LineSegment>> DetectLineSegments(const cv::Mat& image,
   std::string error;
   if (!options.IsValid(&error)) return InvalidArgumentError(error);
   if (image.empty()) return InvalidArgumentError("image is empty");
-  if (image.depth() != CV_8U || (image.channels() != 1 && image.channels() != 3 &&
-                                 image.channels() != 4)) {
+  if (image.depth() != CV_8U ||
+      (image.channels() != 1 && image.channels() != 3 && image.channels() != 4)) {
     return InvalidArgumentError("image must be 8-bit grey, BGR or BGRA");
   }
   try {
