@@ -32,3 +32,25 @@ if(CITYPOSE_BUILD_TESTS)
   endforeach()
 endif()
 # --- end citypose_proto ----------------------------------------------------------------------
+
+# --- citypose_mapio (map import engineer): GeoJSON buildings and the format-picking map loader -
+# Lives outside core because core knows no JSON; OSM import itself is core/map/osm_import.
+add_library(citypose_mapio STATIC
+  ${CMAKE_CURRENT_SOURCE_DIR}/geojson_buildings.cc
+  ${CMAKE_CURRENT_SOURCE_DIR}/map_file.cc)
+target_include_directories(citypose_mapio PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(citypose_mapio PUBLIC citypose_map nlohmann_json::nlohmann_json)
+citypose_set_warnings(citypose_mapio)
+
+if(CITYPOSE_BUILD_TESTS)
+  add_executable(proto_geojson_buildings_test ${CMAKE_CURRENT_SOURCE_DIR}/geojson_buildings_test.cc)
+  target_link_libraries(proto_geojson_buildings_test PRIVATE citypose_mapio
+                                                            GTest::gtest GTest::gtest_main GTest::gmock)
+  target_compile_definitions(proto_geojson_buildings_test PRIVATE
+    CITYPOSE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    CITYPOSE_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+  citypose_set_warnings(proto_geojson_buildings_test)
+  gtest_discover_tests(proto_geojson_buildings_test TEST_PREFIX "proto/geojson_buildings_test."
+                       DISCOVERY_TIMEOUT 60)
+endif()
+# --- end citypose_mapio ----------------------------------------------------------------------
