@@ -68,6 +68,8 @@ std::string_view SkipReasonName(SkipReason reason) {
       return "unsupported geometry";
     case SkipReason::kMalformedFeature:
       return "malformed feature";
+    case SkipReason::kDuplicateOfRelation:
+      return "duplicate of relation";
   }
   return "unknown";
 }
@@ -210,8 +212,30 @@ bool BuildingCollector::Add(BuildingOrigin origin, int64_t source_id, bool is_pa
   return true;
 }
 
+void BuildingCollector::Withdraw(size_t position, SkipReason reason, std::string detail) {
+  if (position >= buildings_.size()) return;
+  const Building& b = buildings_[position];
+  Skip(reason, b.origin, b.source_id, std::move(detail));
+  withdrawn_.push_back(position);
+}
+
 ImportResult BuildingCollector::Finish() && {
   ImportResult result;
+  if (!withdrawn_.empty()) {
+    std::sort(withdrawn_.begin(), withdrawn_.end());
+    withdrawn_.erase(std::unique(withdrawn_.begin(), withdrawn_.end()), withdrawn_.end());
+    std::vector<Building> kept;
+    kept.reserve(buildings_.size() - withdrawn_.size());
+    size_t next = 0;
+    for (size_t i = 0; i < buildings_.size(); ++i) {
+      if (next < withdrawn_.size() && withdrawn_[next] == i) {
+        ++next;
+        continue;
+      }
+      kept.push_back(std::move(buildings_[i]));
+    }
+    buildings_ = std::move(kept);
+  }
   // Parts' representative points sorted by longitude: each outline then only tests the parts
   // whose point falls in its longitude range (bbox prefilter) before point-in-polygon.
   std::vector<std::pair<double, double>> part_points;  // (lon, lat)

@@ -42,8 +42,10 @@ enum class SkipReason : uint8_t {
   kUnsupportedRelationType,  // building tags on a relation that is not type=multipolygon
   kUnsupportedGeometry,      // GeoJSON geometry that is not Polygon/MultiPolygon
   kMalformedFeature,         // GeoJSON feature whose structure is wrong (missing coordinates)
+  kDuplicateOfRelation,      // building way that is also the outer ring of an imported building
+                             // multipolygon (tagged twice); the relation, with holes, is kept
 };
-inline constexpr int kNumSkipReasons = 11;
+inline constexpr int kNumSkipReasons = 12;
 std::string_view SkipReasonName(SkipReason reason);
 SkipReason SkipReasonFromRingProblem(RingProblem problem);
 
@@ -135,12 +137,19 @@ class BuildingCollector {
   // representative point of at least one part) and the bounds. Call once.
   ImportResult Finish() &&;
 
+  // Number of buildings added so far; Add() appends at position size().
+  size_t size() const { return buildings_.size(); }
+  // Withdraws the building added at `position` (counted as skipped for `reason`); Finish()
+  // leaves it out. For duplicates that only show up once later input has been read.
+  void Withdraw(size_t position, SkipReason reason, std::string detail);
+
  private:
   void AddExample(SkipReason reason, BuildingOrigin origin, int64_t source_id, std::string detail);
 
   ImportOptions options_;
   ImportReport report_;
   std::vector<Building> buildings_;
+  std::vector<size_t> withdrawn_;
 };
 
 }  // namespace citypose

@@ -10,6 +10,8 @@
 #include <optional>
 #include <string_view>
 #include <system_error>
+#include <unordered_map>
+#include <unordered_set>
 #include <utility>
 #include <vector>
 
@@ -216,8 +218,10 @@ class BuildingRelationsManager
           Ring& hole = rings.emplace_back();
           for (const osmium::NodeRef& nr : inner) hole.push_back(ToLatLon(nr.location()));
         }
-        collector_->Add(BuildingOrigin::kOsmRelation, relation.id(), is_part, std::move(rings),
-                        tags);
+        if (collector_->Add(BuildingOrigin::kOsmRelation, relation.id(), is_part, std::move(rings),
+                            tags)) {
+          imported_.insert(relation.id());
+        }
       }
     }
     if (!any) {
@@ -227,21 +231,42 @@ class BuildingRelationsManager
     }
   }
 
+  bool imported(osmium::object_id_type relation_id) const {
+    return imported_.count(relation_id) > 0;
+  }
+
  private:
   BuildingCollector* collector_;
   const ImportOptions& options_;
+  std::unordered_set<osmium::object_id_type> imported_;
   FirstProblemReporter problems_;
   osmium::area::Assembler::config_type config_;
+};
+
+// A way that is an outer member of a building multipolygon: the relation it belongs to.
+struct OuterOf {
+  osmium::object_id_type relation_id = 0;
+  bool relation_is_part = false;
+};
+using OuterMembership = std::unordered_map<osmium::object_id_type, OuterOf>;
+
+// A building way imported at `position` that may duplicate relation `outer_of`'s outer ring.
+struct DuplicateCandidate {
+  size_t position = 0;
+  osmium::object_id_type way_id = 0;
+  OuterOf outer_of;
 };
 
 // Pass 2: turns building ways into Buildings (locations already set by LocationHandler) and
 // notices unsorted input.
 class WayHandler : public osmium::handler::Handler {
  public:
-  WayHandler(BuildingCollector* collector, const ImportOptions& options)
-      : collector_(collector), options_(options) {}
+  WayHandler(BuildingCollector* collector, const ImportOptions& options,
+             const OuterMembership* outer_membership)
+      : collector_(collector), options_(options), outer_membership_(outer_membership) {}
 
   bool node_after_way() const { return node_after_way_; }
+  const std::vector<DuplicateCandidate>& duplicate_candidates() const { return candidates_; }
 
   void node(const osmium::Node&) {
     if (seen_way_) node_after_way_ = true;
@@ -294,13 +319,23 @@ class WayHandler : public osmium::handler::Handler {
                            " nodes missing, e.g. node " + std::to_string(first_missing));
       return;
     }
-    collector_->Add(BuildingOrigin::kOsmWay, way.id(), is_part, std::move(rings),
-                    HeightTagsOf(tags));
+    const size_t position = collector_->size();
+    if (!collector_->Add(BuildingOrigin::kOsmWay, way.id(), is_part, std::move(rings),
+                         HeightTagsOf(tags))) {
+      return;
+    }
+    // Tagged both as a way and as its relation's outer ring: decided once relations are built.
+    const auto it = outer_membership_->find(way.id());
+    if (it != outer_membership_->end() && it->second.relation_is_part == is_part) {
+      candidates_.push_back({position, way.id(), it->second});
+    }
   }
 
  private:
   BuildingCollector* collector_;
   const ImportOptions& options_;
+  const OuterMembership* outer_membership_;
+  std::vector<DuplicateCandidate> candidates_;
   bool seen_way_ = false;
   bool node_after_way_ = false;
 };
@@ -371,6 +406,7 @@ StatusOr<ImportResult> ImportOsmFile(const std::string& path, const ImportOption
   try {
     const osmium::io::File file(path, *format);
     BuildingRelationsManager relations(&collector, options);
+    OuterMembership outer_membership;
 
     // Pass 1: relations only; remembers which ways the building multipolygons need.
     {
@@ -383,6 +419,14 @@ StatusOr<ImportResult> ImportOsmFile(const std::string& path, const ImportOption
           if (tags.has_key("height")) ++report.building_relations_with_height;
           if (BuildingRelationsManager::IsBuildingMultipolygon(relation)) {
             ++report.multipolygon_relations;
+            const bool relation_is_part = options.import_parts && TagSaysYes(tags, "building:part");
+            for (const osmium::RelationMember& m : relation.members()) {
+              if (m.type() != osmium::item_type::way) continue;
+              const std::string_view role = m.role();
+              if (role == "outer" || role.empty()) {
+                outer_membership[m.ref()] = {relation.id(), relation_is_part};
+              }
+            }
             if (!relations.new_relation(relation)) {
               collector.Skip(SkipReason::kAssemblyFailed, BuildingOrigin::kOsmRelation,
                              relation.id(), "multipolygon without way members");
@@ -410,7 +454,7 @@ StatusOr<ImportResult> ImportOsmFile(const std::string& path, const ImportOption
       LocationIndex negative_ids;
       LocationHandler locations(positive_ids, negative_ids);
       locations.ignore_errors();  // a missing node becomes an invalid location, reported below
-      WayHandler ways(&collector, options);
+      WayHandler ways(&collector, options, &outer_membership);
       osmium::io::Reader reader(file, osmium::osm_entity_bits::node | osmium::osm_entity_bits::way,
                                 osmium::io::read_meta::no);
       auto& relation_members = relations.handler();
@@ -423,6 +467,13 @@ StatusOr<ImportResult> ImportOsmFile(const std::string& path, const ImportOption
         progress_reporter.Update(ImportPhase::kReadData, static_cast<int64_t>(reader.offset()));
       }
       reader.close();
+      for (const DuplicateCandidate& d : ways.duplicate_candidates()) {
+        if (!relations.imported(d.outer_of.relation_id)) continue;
+        collector.Withdraw(d.position, SkipReason::kDuplicateOfRelation,
+                           "also the outer ring of building relation " +
+                               std::to_string(d.outer_of.relation_id) +
+                               ", which is imported with its holes");
+      }
     }
 
     relations.for_each_incomplete_relation([&](const osmium::relations::RelationHandle& handle) {

@@ -116,6 +116,8 @@ std::string MixedFixture() {
   const auto mp_inner1 = osm.Square(210, 10, 10);
   const auto mp_outer2 = osm.Square(300, 0, 10);
   const int64_t o1 = osm.Node(400, 0), o2 = osm.Node(410, 0), o3 = osm.Node(410, 10);
+  const auto double_tagged = osm.Square(500, 0, 30);
+  const auto double_tagged_hole = osm.Square(510, 10, 10);
 
   osm.Way(100, outline, {{"building", "yes"}, {"height", "40 ft"}});
   osm.Way(101, part, {{"building:part", "yes"}, {"height", "30"}, {"min_height", "10"}});
@@ -128,12 +130,17 @@ std::string MixedFixture() {
   osm.Way(108, mp_inner1, {});
   osm.Way(109, mp_outer2, {});
   osm.Way(110, {o1, o2, o3}, {});  // open ring for a broken multipolygon
+  // Tagged twice: as a building way and as the outer ring of building relation 204.
+  osm.Way(111, double_tagged, {{"building", "yes"}, {"height", "8"}});
+  osm.Way(112, double_tagged_hole, {});
 
   osm.Relation(200, {{107, "outer"}, {108, "inner"}, {109, "outer"}},
                {{"type", "multipolygon"}, {"building", "yes"}, {"building:levels", "4"}});
   osm.Relation(201, {{100, "outline"}, {101, "part"}}, {{"type", "building"}, {"building", "yes"}});
   osm.Relation(202, {{5000, "outer"}}, {{"type", "multipolygon"}, {"building", "yes"}});
   osm.Relation(203, {{110, "outer"}}, {{"type", "multipolygon"}, {"building", "yes"}});
+  osm.Relation(204, {{111, "outer"}, {112, "inner"}},
+               {{"type", "multipolygon"}, {"building", "yes"}, {"height", "8"}});
   return osm.Text();
 }
 
@@ -182,14 +189,15 @@ TEST(OsmImportTest, MixedFixtureImportsGoodAndReportsBroken) {
   const ImportReport& rep = r->report;
   ExpectWellFormed(*r);
 
-  EXPECT_EQ(rep.building_ways, 5);  // 100, 102..105; 106 says building=no
-  EXPECT_EQ(rep.building_ways_with_height, 1);
+  EXPECT_EQ(rep.building_ways, 6);  // 100, 102..105, 111; 106 says building=no
+  EXPECT_EQ(rep.building_ways_with_height, 2);
   EXPECT_EQ(rep.building_ways_unclosed, 1);
   EXPECT_EQ(rep.part_ways, 1);
-  EXPECT_EQ(rep.building_relations, 4);
-  EXPECT_EQ(rep.multipolygon_relations, 3);
+  EXPECT_EQ(rep.building_relations, 5);
+  EXPECT_EQ(rep.multipolygon_relations, 4);
 
-  EXPECT_EQ(rep.imported_buildings, 4);  // way 100, part 101, relation 200's two outers
+  // Way 100, part 101, relation 200's two outers, relation 204 (not also way 111).
+  EXPECT_EQ(rep.imported_buildings, 5);
   EXPECT_EQ(rep.imported_parts, 1);
   EXPECT_EQ(rep.outlines_with_parts, 1);
   EXPECT_EQ(rep.skipped_count(SkipReason::kUnclosedWay), 1);
@@ -199,7 +207,8 @@ TEST(OsmImportTest, MixedFixtureImportsGoodAndReportsBroken) {
   EXPECT_EQ(rep.skipped_count(SkipReason::kUnsupportedRelationType), 1);
   EXPECT_EQ(rep.skipped_count(SkipReason::kIncompleteRelation), 1);
   EXPECT_EQ(rep.skipped_count(SkipReason::kAssemblyFailed), 1);
-  EXPECT_EQ(rep.skipped_total(), 7);
+  EXPECT_EQ(rep.skipped_count(SkipReason::kDuplicateOfRelation), 1);
+  EXPECT_EQ(rep.skipped_total(), 8);
   EXPECT_TRUE(HasExample(rep, SkipReason::kUnclosedWay, 102));
   EXPECT_TRUE(HasExample(rep, SkipReason::kMissingNodes, 103));
   EXPECT_TRUE(HasExample(rep, SkipReason::kSelfIntersection, 104));
@@ -207,7 +216,8 @@ TEST(OsmImportTest, MixedFixtureImportsGoodAndReportsBroken) {
   EXPECT_TRUE(HasExample(rep, SkipReason::kUnsupportedRelationType, 201));
   EXPECT_TRUE(HasExample(rep, SkipReason::kIncompleteRelation, 202));
   EXPECT_TRUE(HasExample(rep, SkipReason::kAssemblyFailed, 203));
-  EXPECT_EQ(rep.height_source_count(HeightSource::kHeightTag), 2);
+  EXPECT_TRUE(HasExample(rep, SkipReason::kDuplicateOfRelation, 111));
+  EXPECT_EQ(rep.height_source_count(HeightSource::kHeightTag), 3);
   EXPECT_EQ(rep.height_source_count(HeightSource::kLevels), 2);
   EXPECT_EQ(rep.with_min_height, 1);
 
@@ -240,6 +250,11 @@ TEST(OsmImportTest, MixedFixtureImportsGoodAndReportsBroken) {
   EXPECT_DOUBLE_EQ(mp_a->height_m, 12.0);
   EXPECT_EQ(mp_a->height_source, HeightSource::kLevels);
 
+  EXPECT_EQ(FindBuilding(*r, BuildingOrigin::kOsmWay, 111), nullptr);
+  const Building* kept = FindBuilding(*r, BuildingOrigin::kOsmRelation, 204);
+  ASSERT_NE(kept, nullptr);
+  EXPECT_EQ(kept->rings.size(), 2u);
+
   EXPECT_FALSE(r->bounds.empty());
   EXPECT_NE(rep.Summary().find("self-intersection"), std::string::npos);
 }
@@ -254,7 +269,7 @@ TEST(OsmImportTest, OptionsChangeHeightsAndParts) {
   StatusOr<ImportResult> r = ImportOsmFile(path, options);
   ASSERT_TRUE(r.ok()) << r.status().ToString();
   EXPECT_EQ(r->report.imported_parts, 0);
-  EXPECT_EQ(r->report.imported_buildings, 3);
+  EXPECT_EQ(r->report.imported_buildings, 4);
   EXPECT_EQ(r->report.examples.size(), 2u);
   const Building* mp = FindBuilding(*r, BuildingOrigin::kOsmRelation, 200);
   ASSERT_NE(mp, nullptr);
@@ -289,7 +304,7 @@ TEST(OsmImportTest, ReadsGzipCompressedXml) {
   gzclose(gz);
   StatusOr<ImportResult> r = ImportOsmFile(path, ImportOptions{});
   ASSERT_TRUE(r.ok()) << r.status().ToString();
-  EXPECT_EQ(r->report.imported_buildings, 4);
+  EXPECT_EQ(r->report.imported_buildings, 5);
 }
 
 TEST(OsmImportTest, MalformedFilesGiveClearErrors) {
