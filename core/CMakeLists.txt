@@ -6,3 +6,4 @@ citypose_add_module(citypose_vision ${CMAKE_CURRENT_SOURCE_DIR}/vision
                     DEPS citypose_geo opencv_core opencv_imgproc opencv_ximgproc)
 citypose_add_module(citypose_estimate ${CMAKE_CURRENT_SOURCE_DIR}/estimate
                     DEPS citypose_map citypose_vision opencv_core opencv_imgproc)
+citypose_add_module(citypose_synth ${CMAKE_CURRENT_SOURCE_DIR}/synth DEPS citypose_map opencv_core opencv_imgproc opencv_imgcodecs)

@@ -6,3 +6,4 @@ function(citypose_add_tool name source)
 endfunction()
 
 citypose_add_tool(citypose-make-demo-city make_demo_city.cc citypose_geo)
+citypose_add_tool(citypose-synth synth_main.cc citypose_synth nlohmann_json::nlohmann_json)
