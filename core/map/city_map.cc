@@ -21,7 +21,9 @@ double ApproxDistanceToBox(const LatLon& p, const LatLonBox& box, double m_per_d
                            double m_per_deg_lon) {
   const double dlat = std::max({0.0, box.min_lat - p.lat, p.lat - box.max_lat});
   const double dlon = std::max({0.0, box.min_lon - p.lon, p.lon - box.max_lon});
-  return std::hypot(dlat * m_per_deg_lat, dlon * m_per_deg_lon);
+  const double north = dlat * m_per_deg_lat;
+  const double east = dlon * m_per_deg_lon;
+  return std::sqrt(north * north + east * east);  // std::hypot is ~10x slower and not needed
 }
 
 std::string FormatLatLon(const LatLon& p) {

@@ -97,6 +97,10 @@ StatusOr<FacadeIndex> FacadeIndex::Build(std::span<const Facade> facades,
     const int ix1 = col(std::max(s.a.x(), s.b.x()) + pad);
     const int iy0 = row(std::min(s.a.y(), s.b.y()) - pad);
     const int iy1 = row(std::max(s.a.y(), s.b.y()) + pad);
+    if (ix0 == ix1 && iy0 == iy1) {  // most façades are shorter than a cell
+      emit(static_cast<size_t>(iy0) * static_cast<size_t>(index.nx_) + static_cast<size_t>(ix0));
+      return;
+    }
     const double ex = s.b.x() - s.a.x();
     const double ey = s.b.y() - s.a.y();
     for (int iy = iy0; iy <= iy1; ++iy) {
@@ -120,20 +124,24 @@ StatusOr<FacadeIndex> FacadeIndex::Build(std::span<const Facade> facades,
     }
   };
 
-  index.cell_begin_.assign(num_cells + 1, 0);
+  // One rasterisation pass into (cell, id) pairs, then a counting sort into the CSR arrays
+  // (stable: each cell lists its façades in id order).
+  std::vector<std::pair<uint32_t, uint32_t>> pairs;
+  pairs.reserve(index.segments_.size() * 3);
   index.cell_max_height_.assign(num_cells, 0.0);
-  for (const Segment& s : index.segments_) {
+  for (uint32_t id = 0; id < index.segments_.size(); ++id) {
+    const Segment& s = index.segments_[id];
     for_each_cell(s, [&](size_t c) {
-      ++index.cell_begin_[c + 1];
+      pairs.emplace_back(static_cast<uint32_t>(c), id);
       index.cell_max_height_[c] = std::max(index.cell_max_height_[c], s.height_m);
     });
   }
+  index.cell_begin_.assign(num_cells + 1, 0);
+  for (const auto& [c, id] : pairs) ++index.cell_begin_[c + 1];
   for (size_t c = 0; c < num_cells; ++c) index.cell_begin_[c + 1] += index.cell_begin_[c];
-  index.items_.resize(index.cell_begin_[num_cells]);
+  index.items_.resize(pairs.size());
   std::vector<uint32_t> fill(index.cell_begin_.begin(), index.cell_begin_.end() - 1);
-  for (uint32_t id = 0; id < index.segments_.size(); ++id) {
-    for_each_cell(index.segments_[id], [&](size_t c) { index.items_[fill[c]++] = id; });
-  }
+  for (const auto& [c, id] : pairs) index.items_[fill[c]++] = id;
   return index;
 }
 

@@ -23,21 +23,22 @@ double Cross(const Eigen::Vector2d& u, const Eigen::Vector2d& v) {
 size_t SimplifyRing(Ring2d* ring, double min_edge, double max_turn) {
   const size_t before = ring->size();
   if (min_edge > 0.0 && ring->size() >= 2) {
-    Ring2d out;
-    out.reserve(ring->size());
+    // In place: `kept` vertices so far are ring[0, kept).
+    Ring2d& r = *ring;
     const double min2 = min_edge * min_edge;
-    for (const Eigen::Vector2d& p : *ring) {
-      if (!out.empty() && (p - out.back()).squaredNorm() < min2) {
-        out.back() = 0.5 * (out.back() + p);
+    size_t kept = 0;
+    for (size_t i = 0; i < r.size(); ++i) {
+      if (kept > 0 && (r[i] - r[kept - 1]).squaredNorm() < min2) {
+        r[kept - 1] = 0.5 * (r[kept - 1] + r[i]);
       } else {
-        out.push_back(p);
+        r[kept++] = r[i];
       }
     }
-    while (out.size() >= 2 && (out.back() - out.front()).squaredNorm() < min2) {
-      out.front() = 0.5 * (out.front() + out.back());
-      out.pop_back();
+    while (kept >= 2 && (r[kept - 1] - r[0]).squaredNorm() < min2) {
+      r[0] = 0.5 * (r[0] + r[kept - 1]);
+      --kept;
     }
-    *ring = std::move(out);
+    r.resize(kept);
   }
   if (max_turn > 0.0) {
     const double sin_max = std::sin(max_turn);
@@ -135,6 +136,13 @@ StatusOr<LocalMap> BuildLocalMap(const LocalEnuFrame& frame,
   const double max_turn = options.collinear_tolerance_deg * kDegToRad;
   const double min_convex = options.min_convex_turn_deg * kDegToRad;
   map.buildings.reserve(buildings.size());
+  size_t vertices = 0;
+  for (const Building* building : buildings) {
+    if (building == nullptr) continue;
+    for (const Ring& ring : building->rings) vertices += ring.size();
+  }
+  map.facades.reserve(vertices);
+  map.corners.reserve(vertices);
 
   for (const Building* building : buildings) {
     if (building == nullptr) continue;
