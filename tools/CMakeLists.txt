@@ -7,3 +7,4 @@ endfunction()
 
 citypose_add_tool(citypose-make-demo-city make_demo_city.cc citypose_geo)
 citypose_add_tool(citypose-synth synth_main.cc citypose_synth nlohmann_json::nlohmann_json)
+citypose_add_tool(citypose-mapbuild mapbuild_main.cc citypose_mapio)
