@@ -8,3 +8,24 @@ endfunction()
 citypose_add_tool(citypose-make-demo-city make_demo_city.cc citypose_geo)
 citypose_add_tool(citypose-synth synth_main.cc citypose_synth nlohmann_json::nlohmann_json)
 citypose_add_tool(citypose-mapbuild mapbuild_main.cc citypose_mapio)
+
+if(CITYPOSE_BUILD_TESTS)
+  # The shipped demo city is exactly what the generator makes (so it can be regenerated).
+  add_test(NAME tools/make_demo_city_reproduces_shipped_map
+           COMMAND ${CMAKE_COMMAND} -DGENERATOR=$<TARGET_FILE:citypose-make-demo-city>
+                   -DSHIPPED=${PROJECT_SOURCE_DIR}/data/demo-city.osm
+                   -DOUT=${CMAKE_CURRENT_BINARY_DIR}/demo-city-regenerated.osm
+                   -P ${CMAKE_CURRENT_SOURCE_DIR}/compare_demo_city.cmake)
+  # The README's map build works on the shipped map and verifies every tile.
+  add_test(NAME tools/mapbuild_demo_city
+           COMMAND citypose-mapbuild ${PROJECT_SOURCE_DIR}/data/demo-city.osm
+                   ${CMAKE_CURRENT_BINARY_DIR}/demo-city.citypack --verify --quiet)
+  set_tests_properties(tools/mapbuild_demo_city PROPERTIES
+                       PASS_REGULAR_EXPRESSION "buildings +355\n")
+  # Bad input: a clear error and a non-zero exit, no crash.
+  add_test(NAME tools/mapbuild_missing_input
+           COMMAND citypose-mapbuild ${CMAKE_CURRENT_BINARY_DIR}/no-such-file.osm
+                   ${CMAKE_CURRENT_BINARY_DIR}/never-written.citypack --quiet)
+  set_tests_properties(tools/mapbuild_missing_input PROPERTIES
+                       PASS_REGULAR_EXPRESSION "cannot import .*no-such-file.osm")
+endif()
