@@ -29,11 +29,8 @@
 #include "core/map/city_map.h"
 #include "core/map/enu_projector.h"
 #include "core/map/in_memory_tile_source.h"
-#include "core/map/tiling.h"
-#if __has_include("core/map/osm_import.h")
 #include "core/map/osm_import.h"
-#define CITYPOSE_HAVE_OSM_IMPORT 1
-#endif
+#include "core/map/tiling.h"
 
 namespace citypose {
 namespace {
@@ -169,7 +166,6 @@ int Run(const Args& args) {
   std::string map_name;
   bool loaded = false;
   double import_s = 0;
-#ifdef CITYPOSE_HAVE_OSM_IMPORT
   if (!args.synthetic) {
     if (!std::filesystem::exists(args.map_file)) {
       std::printf(
@@ -190,13 +186,6 @@ int Run(const Args& args) {
       loaded = true;
     }
   }
-#else
-  if (!args.synthetic) {
-    std::printf(
-        "note: this build has no OSM importer (core/map/osm_import.h); using a synthetic "
-        "city\n");
-  }
-#endif
   if (!loaded) {
     buildings = SyntheticCity({40.7203, -73.9890});
     map_name = "synthetic Manhattan grid";

@@ -2,11 +2,15 @@
 
 #include <gtest/gtest.h>
 
+#include <filesystem>
+#include <numbers>
+#include <random>
 #include <set>
 #include <thread>
 
 #include "core/map/enu_projector.h"
 #include "core/map/in_memory_tile_source.h"
+#include "core/map/osm_import.h"
 #include "core/map/tile_test_util.h"
 #include "core/map/tiling.h"
 
@@ -229,6 +233,70 @@ TEST(CityMap, RejectsBadOptions) {
             StatusCode::kInvalidArgument);
   EXPECT_EQ(CityMap::Create(std::shared_ptr<TileCache>()).status().code(),
             StatusCode::kInvalidArgument);
+}
+
+// Real data: the Lower East Side extract (../shared/data/osm/), with its part/outline structure,
+// shared party walls and courtyards.
+TEST(CityMapRealData, LowerEastSideNeighbourhoodsAreConsistent) {
+  const std::string path =
+      std::string(CITYPOSE_SHARED_DATA_DIR) + "/osm/nyc-lower-east-side.osm.pbf";
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << path << " not found (no ../shared/data)";
+  StatusOr<ImportResult> imported = ImportOsmFile(path, ImportOptions{});
+  ASSERT_TRUE(imported.ok()) << imported.status().ToString();
+  const std::vector<Building>& buildings = imported->buildings;
+  const std::shared_ptr<InMemoryTileSource> source = MakeSource(buildings, kDefaultTileZoom);
+  const CityMap exact = MakeMap(source);
+  const CityMap merged = MakeMap(source, CityMapOptions{});
+
+  std::mt19937 rng(17);
+  std::uniform_real_distribution<double> unit(0, 1);
+  const LatLonBox& b = exact.summary().bounds;
+  size_t facades = 0, outward_violations = 0, queries = 0, shared = 0, convex = 0;
+  for (int i = 0; i < 25; ++i) {
+    const LatLon c{b.min_lat + unit(rng) * (b.max_lat - b.min_lat),
+                   b.min_lon + unit(rng) * (b.max_lon - b.min_lon)};
+    StatusOr<LocalMap> local = exact.QueryNeighbourhood(c, 150.0);
+    ASSERT_TRUE(local.ok()) << local.status().ToString();
+    EXPECT_EQ(IndicesOf(*local), BruteForce(buildings, c, 150.0, true));
+    ++queries;
+
+    StatusOr<LocalMap> m = merged.QueryNeighbourhood(c, 150.0);
+    ASSERT_TRUE(m.ok());
+    // Normals point out of their own building: a step out along n leaves the footprint, a
+    // step in enters it.
+    for (const Facade& f : m->facades) {
+      ++facades;
+      EXPECT_GE(f.length_m, 0.3 * 0.999);
+      const Eigen::Vector2d mid = 0.5 * (f.a + f.b);
+      const auto& rings = m->buildings[f.building].rings;
+      if (DistanceToFootprint(mid + 0.05 * f.normal, rings) == 0.0 ||
+          DistanceToFootprint(mid - 0.05 * f.normal, rings) != 0.0) {
+        ++outward_violations;
+      }
+    }
+    for (const Corner& corner : m->corners) {
+      shared += corner.shared;
+      convex += corner.convex;
+    }
+    // Ray casts from the centre agree with the brute force.
+    for (int r = 0; r < 200; ++r) {
+      const double a = 2 * std::numbers::pi * unit(rng);
+      const Eigen::Vector2d d(std::cos(a), std::sin(a));
+      const Eigen::Vector2d o(20 * unit(rng) - 10, 20 * unit(rng) - 10);
+      const std::optional<RayHit> got = m->index.FirstHit(o, d, 300.0);
+      const std::optional<RayHit> want = m->index.FirstHitBruteForce(o, d, 300.0);
+      ASSERT_EQ(got.has_value(), want.has_value());
+      if (got) {
+        EXPECT_EQ(got->facade, want->facade);
+      }
+    }
+  }
+  EXPECT_EQ(queries, 25u);
+  EXPECT_GT(facades, 5000u);
+  // Slivers thinner than 10 cm are the only way to fail the step test.
+  EXPECT_LE(outward_violations, facades / 1000) << outward_violations << " of " << facades;
+  // Manhattan blocks are rows of houses: many convex corners are on party walls.
+  EXPECT_GT(shared, convex / 10);
 }
 
 }  // namespace
