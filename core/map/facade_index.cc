@@ -194,6 +194,14 @@ std::optional<RayHit> FacadeIndex::FirstHit(const Eigen::Vector2d& origin,
   return MakeHit(origin, direction, best_id, best_t, best_front);
 }
 
+bool FacadeIndex::Visible(const Eigen::Vector2d& from, const Eigen::Vector2d& to,
+                          double tolerance_m) const {
+  const Eigen::Vector2d d = to - from;
+  const double length = d.norm();
+  if (!(length > tolerance_m)) return true;  // nothing left to block (or NaN: no claim)
+  return !FirstHit(from, d, length - tolerance_m).has_value();
+}
+
 std::optional<RayHit> FacadeIndex::FirstHitBruteForce(const Eigen::Vector2d& origin,
                                                       const Eigen::Vector2d& direction,
                                                       double max_distance_m) const {

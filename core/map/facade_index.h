@@ -150,6 +150,12 @@ class FacadeIndex {
   ColumnCast CastColumn(const Eigen::Vector2d& origin, const Eigen::Vector2d& direction,
                         double camera_height_m, double max_distance_m) const;
 
+  // True when no façade lies on the segment from `from` to `to`, ignoring the last
+  // tolerance_m metres (so the walls meeting at a target corner do not hide it). The
+  // translation step's "is this corner visible from here" test.
+  bool Visible(const Eigen::Vector2d& from, const Eigen::Vector2d& to,
+               double tolerance_m = 0.01) const;
+
   // Every façade crossing within max_distance_m in increasing t (ties as FirstHit orders them);
   // `visit(const RayHit&)` returns false to stop (e.g. at the first façade taller than h).
   template <typename Visitor>

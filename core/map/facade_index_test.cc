@@ -168,6 +168,18 @@ TEST(FacadeIndex, ExactTieAtAVertexPrefersTheFrontFace) {
   EXPECT_EQ(across->facade, 1u);  // normal of (10,10)->(10,0) is (-1, 0): faces the ray
 }
 
+TEST(FacadeIndex, VisibleIgnoresTheWallsAtTheTargetCorner) {
+  std::vector<Facade> facades;
+  AddPolygon(Box(10, 10, 20, 20), 12.0, 0, &facades);
+  AddPolygon(Box(30, -5, 32, 5), 12.0, 1, &facades);
+  const FacadeIndex index = BuildOrDie(facades);
+  EXPECT_TRUE(index.Visible({0, 0}, {10, 10}));   // the near corner itself
+  EXPECT_FALSE(index.Visible({0, 0}, {20, 20}));  // the far corner, behind the box
+  EXPECT_TRUE(index.Visible({0, 0}, {20, 10}));   // a side corner: its walls meet the ray there
+  EXPECT_FALSE(index.Visible({0, 0}, {40, 0}));   // through the second box
+  EXPECT_TRUE(index.Visible({0, 0}, {0, 0}));     // degenerate: nothing in between
+}
+
 TEST(FacadeIndex, InvalidRaysHitNothing) {
   std::vector<Facade> facades;
   AddPolygon(Box(0, 0, 10, 10), 12.0, 0, &facades);

@@ -55,7 +55,9 @@ struct Corner {
   // courtyards alike, since the material is always left of a façade).
   double turn_rad = 0.0;
   bool convex = false;  // turn_rad >= min_convex_turn_deg
-  bool shared = false;  // on another building's outline (see LocalMapOptions)
+  // On another building's outline (see LocalMapOptions). Only checked for convex corners
+  // (false for the others): it exists to drop silhouette candidates.
+  bool shared = false;
 
   // Where the translation step should look for vertical silhouette edges.
   bool IsSilhouetteCandidate() const { return convex && !shared; }
