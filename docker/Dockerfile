@@ -22,5 +22,5 @@ COPY --from=build /build/demo-city.citypack /srv/citypose/map.citypack
 USER nobody
 EXPOSE 8080
 HEALTHCHECK --interval=10s --timeout=2s CMD curl -fsS http://127.0.0.1:8080/healthz || exit 1
-ENTRYPOINT ["citypose-server", "--listen", "0.0.0.0:8080"]
+ENTRYPOINT ["citypose-server", "--listen", "0.0.0.0", "--port", "8080"]
 CMD ["--map", "/srv/citypose/map.citypack"]

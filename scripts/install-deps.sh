@@ -12,7 +12,7 @@ PKGS=(
   libboost-dev libboost-program-options-dev
   nlohmann-json3-dev libosmium2-dev libprotobuf-dev protobuf-compiler
   libexpat1-dev zlib1g-dev libbz2-dev
-  osmium-tool curl
+  osmium-tool curl jq
 )
 missing=()
 for p in "${PKGS[@]}"; do
