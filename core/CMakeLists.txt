@@ -7,3 +7,7 @@ citypose_add_module(citypose_vision ${CMAKE_CURRENT_SOURCE_DIR}/vision
 citypose_add_module(citypose_estimate ${CMAKE_CURRENT_SOURCE_DIR}/estimate
                     DEPS citypose_map citypose_vision opencv_core opencv_imgproc)
 citypose_add_module(citypose_synth ${CMAKE_CURRENT_SOURCE_DIR}/synth DEPS citypose_map opencv_core opencv_imgproc opencv_imgcodecs)
+# The York Urban orientation test decodes JPEGs; the library itself links no codecs.
+if(TARGET estimate_orientation_yud_test)
+  target_link_libraries(estimate_orientation_yud_test PRIVATE opencv_imgcodecs)
+endif()

@@ -1,6 +1,10 @@
 #include "core/estimate/orientation.h"
 
+#include <Eigen/Cholesky>
+#include <Eigen/Geometry>
 #include <chrono>
+
+#include "core/geo/rotation.h"
 
 namespace citypose {
 namespace {
@@ -11,10 +15,82 @@ double MsSince(Clock::time_point start) {
   return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
 }
 
+// One line constraint for the joint refinement: the world direction `direction` must lie in the
+// plane with camera-frame normal `normal`.
+struct LineConstraint {
+  Eigen::Vector3d normal;
+  Eigen::Vector3d direction;
+  double weight;
+};
+
+// Gauss-Newton on SO(3): minimises sum w (n . R^T D)^2 with R = world_from_cam perturbed on the
+// camera side, R exp([x]); the residual's Jacobian is d(n . (R^T D - x × R^T D))/dx =
+// -(R^T D) × n.
+Eigen::Matrix3d RefineRotation(const std::vector<LineConstraint>& constraints,
+                               const Eigen::Matrix3d& world_from_cam, int iterations) {
+  Eigen::Matrix3d r = world_from_cam;
+  for (int iteration = 0; iteration < iterations; ++iteration) {
+    Eigen::Matrix3d h = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d g = Eigen::Vector3d::Zero();
+    for (const LineConstraint& c : constraints) {
+      const Eigen::Vector3d d = r.transpose() * c.direction;
+      const Eigen::Vector3d jacobian = -d.cross(c.normal);
+      h += c.weight * jacobian * jacobian.transpose();
+      g += c.weight * jacobian * c.normal.dot(d);
+    }
+    Eigen::LDLT<Eigen::Matrix3d> ldlt(h);
+    if (ldlt.info() != Eigen::Success || !(ldlt.rcond() > 1e-9)) break;  // direction unobservable
+    const Eigen::Vector3d x = -ldlt.solve(g);
+    if (!x.allFinite()) break;
+    const double angle = x.norm();
+    if (angle > 0.0) r = r * Eigen::AngleAxisd(angle, x / angle).toRotationMatrix();
+    if (angle < 1e-10) break;
+  }
+  return r;
+}
+
 }  // namespace
 
 bool OrientationOptions::IsValid(std::string* error) const {
-  return vertical.IsValid(error) && yaw.IsValid(error);
+  if (!vertical.IsValid(error) || !yaw.IsValid(error)) return false;
+  if (joint_iterations < 0 || joint_iterations > 100) {
+    if (error != nullptr) *error = "joint_iterations must be in [0, 100]";
+    return false;
+  }
+  if (!(max_joint_change_deg >= 0.0 && max_joint_change_deg <= 90.0)) {
+    if (error != nullptr) *error = "max_joint_change_deg must be in [0, 90]";
+    return false;
+  }
+  return true;
+}
+
+bool RefineOrientationJointly(const std::vector<LineSegment>& segments, const PinholeCamera& camera,
+                              const VerticalEstimate& vertical, const YawEstimate& yaw,
+                              const OrientationOptions& options, Eigen::Matrix3d* world_from_cam,
+                              double* change_deg) {
+  std::vector<LineConstraint> constraints;
+  // Length^2 weights: the plane normal's noise is about sigma_px / length.
+  for (int i : vertical.inlier_indices) {
+    if (i < 0 || i >= static_cast<int>(segments.size())) return false;
+    const LineSegment& s = segments[i];
+    constraints.push_back(
+        {InterpretationPlaneNormal(s, camera), Eigen::Vector3d::UnitZ(), s.Length() * s.Length()});
+  }
+  for (size_t k = 0; k < yaw.inlier_indices.size() && k < yaw.inlier_facade_normals.size(); ++k) {
+    const int i = yaw.inlier_indices[k];
+    if (i < 0 || i >= static_cast<int>(segments.size())) return false;
+    const LineSegment& s = segments[i];
+    const Eigen::Vector2d& n = yaw.inlier_facade_normals[k];
+    constraints.push_back({InterpretationPlaneNormal(s, camera),
+                           Eigen::Vector3d(n.y(), -n.x(), 0.0), s.Length() * s.Length()});
+  }
+  const Eigen::Matrix3d refined =
+      RefineRotation(constraints, *world_from_cam, options.joint_iterations);
+  const double change = RotationAngleBetweenDeg(refined, *world_from_cam);
+  if (change_deg != nullptr) *change_deg = change;
+  if (!(change <= options.max_joint_change_deg)) return false;
+  *world_from_cam = refined;
+  return true;
 }
 
 StatusOr<OrientationEstimate> EstimateOrientation(const std::vector<LineSegment>& segments,
@@ -54,6 +130,17 @@ StatusOr<OrientationEstimate> EstimateOrientation(const std::vector<LineSegment>
     }
   } else {
     yaw_message = "heading kept from the sensor: no map façades to align with";
+  }
+
+  if (options.joint_refinement && result.vertical_corrected && result.yaw_corrected) {
+    start = Clock::now();
+    Eigen::Matrix3d refined = result.world_from_cam;
+    if (RefineOrientationJointly(segments, camera, result.vertical, result.yaw, options, &refined,
+                                 &result.joint_change_deg)) {
+      result.world_from_cam = refined;
+      result.jointly_refined = true;
+    }
+    result.timings_ms.emplace_back("joint", MsSince(start));
   }
 
   if (result.vertical_corrected && result.yaw_corrected) {

@@ -22,6 +22,14 @@ namespace citypose {
 struct OrientationOptions {
   VerticalOptions vertical;
   YawOptions yaw;
+  // After the two minimal problems, all three rotation angles are refined together on the
+  // vertical and the façade inliers (Gauss-Newton on SO(3)): R_v alone ignores what horizontal
+  // lines say about pitch and roll, and the yaw was solved with R_v fixed.
+  bool joint_refinement = true;
+  int joint_iterations = 5;
+  // A joint refinement that moves the rotation farther than this from the two-stage result is
+  // discarded (it would mean the inlier sets disagree).
+  double max_joint_change_deg = 3.0;
 
   bool IsValid(std::string* error) const;
 };
@@ -30,6 +38,8 @@ struct OrientationEstimate {
   Eigen::Matrix3d world_from_cam = Eigen::Matrix3d::Identity();
   bool vertical_corrected = false;  // pitch and roll from the lines
   bool yaw_corrected = false;       // heading from the façades
+  bool jointly_refined = false;     // all three angles refined on all inliers
+  double joint_change_deg = 0.0;    // how far the joint refinement moved the rotation
   VerticalEstimate vertical;
   YawEstimate yaw;
   int line_segments = 0;
@@ -49,6 +59,14 @@ StatusOr<OrientationEstimate> EstimateOrientation(const std::vector<LineSegment>
                                                   const Eigen::Matrix3d& sensor_world_from_cam,
                                                   const FacadeRayCast& cast,
                                                   const OrientationOptions& options);
+
+// The joint refinement alone (for callers that ran the two stages themselves): refines
+// *world_from_cam (the two-stage result) on the vertical and the façade inliers; false, and
+// *world_from_cam unchanged, when it would move more than options.max_joint_change_deg.
+bool RefineOrientationJointly(const std::vector<LineSegment>& segments, const PinholeCamera& camera,
+                              const VerticalEstimate& vertical, const YawEstimate& yaw,
+                              const OrientationOptions& options, Eigen::Matrix3d* world_from_cam,
+                              double* change_deg);
 
 // The same from the photo, line detection included (timed as "lines").
 StatusOr<OrientationEstimate> EstimateOrientationFromImage(

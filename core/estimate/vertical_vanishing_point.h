@@ -39,8 +39,10 @@ struct VerticalOptions {
   // Paper filter 3: vertical candidates are segments whose image direction is within this angle
   // of the projected sensor gravity at their midpoint. Covers 3-sigma of a 3-degree roll error.
   double candidate_angle_deg = 12.0;
-  // Inlier threshold on asin|n . d|, degrees.
-  double sigma_deg = 1.0;
+  // Inlier threshold on asin|n . d|, degrees. Real photos need more than pixel noise: lens
+  // distortion left in (York Urban: hand-labelled verticals disagree with the ground truth by
+  // 0.4 degrees median, 1.2 at the 90th percentile); 2 was best of 1 / 1.5 / 2 there.
+  double sigma_deg = 2.0;
   // The longest candidates kept for the O(n^2) pair search (O(n^3) with scoring).
   int max_candidates = 100;
   int min_inliers = 3;

@@ -196,8 +196,10 @@ YawEstimate Solve(const std::vector<HorizontalLine>& lines, const std::vector<Hy
   estimate.world_from_cam = RotationZ(best.phi) * world_from_cam_v;
   estimate.inliers = static_cast<int>(best.inliers.size());
   estimate.inlier_rms_deg = std::sqrt(best.sum_sq_deg / best.inliers.size());
-  for (int i : best.inliers) estimate.inlier_indices.push_back(lines[i].index);
-  std::sort(estimate.inlier_indices.begin(), estimate.inlier_indices.end());
+  for (size_t k = 0; k < best.inliers.size(); ++k) {
+    estimate.inlier_indices.push_back(lines[best.inliers[k]].index);
+    estimate.inlier_facade_normals.push_back(best.assigned[k]);
+  }
   return estimate;
 }
 

@@ -40,11 +40,14 @@ struct YawOptions {
   // Segments whose back-projected plane is within this angle of horizontal (lines at the
   // camera's height, on the horizon line) constrain no yaw.
   double min_plane_tilt_deg = 3.0;
-  // Paper filter: segments entirely below the horizon (kerbs, cars, road markings) are dropped.
-  bool drop_below_horizon = true;
+  // The paper's below-horizon filter, off by default here: on York Urban keeping those lines
+  // (door frames, ground floors) cut the rotation errors over 5 degrees from 10% to 4%, and
+  // kerbs and cars are outliers the consensus already rejects.
+  bool drop_below_horizon = false;
   double horizon_margin_deg = 2.0;
-  // Inlier threshold on the angle between the rotated façade direction and the segment's plane.
-  double sigma_deg = 1.0;
+  // Inlier threshold on the angle between the rotated façade direction and the segment's plane
+  // (York Urban: 2 beat 1, 1.5 and 3; see sigma in VerticalOptions for why not pixel noise).
+  double sigma_deg = 2.0;
   // The yaw correction searched, either side of the sensor heading.
   double max_correction_deg = 45.0;
   // Façade assignment is redone from several heading starts (the sensor may be 30 degrees off):
@@ -81,6 +84,8 @@ struct YawEstimate {
   int inliers = 0;
   double inlier_rms_deg = 0.0;
   std::vector<int> inlier_indices;  // into the input segments
+  // The outward normal of the façade each inlier was explained by (parallel to the above).
+  std::vector<Eigen::Vector2d> inlier_facade_normals;
 };
 
 // Eq. 7-8 for one pair: the facing root phi (radians, wrapped to (-pi, pi]), or nullopt when

@@ -1,0 +1,76 @@
+// Real photos: the York Urban Database (51 photos, ground-truth Manhattan directions), LSD
+// segments, sensor = truth + N(0, 3 deg) pitch/roll + U(-30, 30) deg heading (seeded). Fails if
+// the orientation stage regresses past the paper's figures (Arth et al. 2015: 50% of
+// orientations under 1 degree, 84.4% under 2). Skips when ../shared/data/yud is absent.
+// The full tables: citypose-eval-orientation (bench/orientation_eval.cc).
+
+#include <gtest/gtest.h>
+
+#include "bench/yud_orientation.h"
+
+namespace citypose {
+namespace {
+
+class YudOrientationTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    StatusOr<std::vector<yud::Photo>> loaded = yud::Load(yud::DefaultDir());
+    if (loaded.ok()) {
+      photos_ = new std::vector<yud::Photo>(std::move(loaded).value());
+    } else {
+      load_error_ = new std::string(loaded.status().ToString());
+    }
+  }
+  void SetUp() override {
+    if (photos_ == nullptr) GTEST_SKIP() << "York Urban DB unavailable: " << *load_error_;
+  }
+  static std::vector<yud::Photo>* photos_;
+  static std::string* load_error_;
+};
+std::vector<yud::Photo>* YudOrientationTest::photos_ = nullptr;
+std::string* YudOrientationTest::load_error_ = nullptr;
+
+std::vector<double> Errors(const std::vector<yud::Sample>& samples, bool vertical) {
+  std::vector<double> e;
+  for (const yud::Sample& s : samples) {
+    e.push_back(vertical ? s.vertical_error_deg : s.rotation_error_deg);
+  }
+  return e;
+}
+
+TEST_F(YudOrientationTest, VerticalFromLsdBeatsThePaper) {
+  yud::RunOptions options;
+  options.map = yud::FacadeMap::kNone;
+  const std::vector<double> e = Errors(yud::Run(*photos_, options), true);
+  ASSERT_EQ(e.size(), photos_->size());
+  const double median = yud::Median(e);
+  RecordProperty("median_vertical_error_deg", std::to_string(median));
+  std::printf("YUD vertical: median %.3f deg, <1: %.1f%%, <2: %.1f%%\n", median,
+              100 * yud::ShareBelow(e, 1.0), 100 * yud::ShareBelow(e, 2.0));
+  EXPECT_LT(median, 1.0);
+  EXPECT_GE(yud::ShareBelow(e, 2.0), 0.844);
+}
+
+TEST_F(YudOrientationTest, FullRotationWithFacadesBeatsThePaper) {
+  for (yud::FacadeMap map : {yud::FacadeMap::kManhattan, yud::FacadeMap::kBox}) {
+    yud::RunOptions options;
+    options.map = map;
+    const std::vector<double> e = Errors(yud::Run(*photos_, options), false);
+    const double median = yud::Median(e);
+    std::printf("YUD rotation (%s): median %.3f deg, <1: %.1f%%, <2: %.1f%%\n",
+                map == yud::FacadeMap::kBox ? "box map, ray casts" : "Manhattan façades", median,
+                100 * yud::ShareBelow(e, 1.0), 100 * yud::ShareBelow(e, 2.0));
+    if (map == yud::FacadeMap::kManhattan) {
+      EXPECT_LT(median, 1.0);
+      EXPECT_GE(yud::ShareBelow(e, 2.0), 0.844);
+    } else {
+      // The box is a crude map for these scenes (a receding wall's lines are cast onto the far
+      // wall), so it only guards the ray-cast path against breaking, not the paper's figure.
+      EXPECT_LT(median, 2.0);
+      EXPECT_GE(yud::ShareBelow(e, 2.0), 0.6);
+    }
+  }
+}
+
+}  // namespace
+}  // namespace citypose
