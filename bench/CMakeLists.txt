@@ -13,9 +13,3 @@ target_link_libraries(citypose-eval-orientation PRIVATE citypose_estimate opencv
 target_compile_definitions(citypose-eval-orientation PRIVATE
   CITYPOSE_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 citypose_set_warnings(citypose-eval-orientation)
-
-# citypose-eval-seg: segmenters on the LabelMeFacade val split (IoU, accuracy, time, calibration).
-add_executable(citypose-eval-seg ${CMAKE_CURRENT_SOURCE_DIR}/seg_eval.cc)
-target_link_libraries(citypose-eval-seg PRIVATE citypose_vision Boost::program_options)
-target_compile_definitions(citypose-eval-seg PRIVATE CITYPOSE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-citypose_set_warnings(citypose-eval-seg)
