@@ -9,17 +9,17 @@
 // --contact-sheet puts the first 12 overlays on one page. Scene i depends only on (map, seed, i,
 // options), so a run of 100 scenes starts with the same 10 as a run of 10.
 
-#include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
-
 #include <boost/program_options.hpp>
 #include <chrono>
 #include <cstdio>
+#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <string>
 #include <vector>
 
@@ -37,13 +37,21 @@ using nlohmann::json;
 namespace citypose {
 namespace {
 
+// CPU time of this thread: on a shared machine wall time measures the neighbours too.
+double ThreadCpuMs() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+}
+
 json Orientation(const HeadingPitchRoll& hpr) {
   return {{"headingDeg", hpr.heading_deg}, {"pitchDeg", hpr.pitch_deg}, {"rollDeg", hpr.roll_deg}};
 }
 
 json SceneJson(const SampledView& v, const LocalEnuFrame& frame, const SensorNoiseOptions& noise,
                const std::string& map_name, const std::string& name, uint64_t seed, int index) {
-  const Wgs84Point truth = frame.Wgs84FromEnu({v.truth.cam_in_world.x(), v.truth.cam_in_world.y(), 0});
+  const Wgs84Point truth =
+      frame.Wgs84FromEnu({v.truth.cam_in_world.x(), v.truth.cam_in_world.y(), 0});
   const Wgs84Point sensor = frame.Wgs84FromEnu({v.sensor_position.x(), v.sensor_position.y(), 0});
   json j;
   j["request"] = {
@@ -62,21 +70,21 @@ json SceneJson(const SampledView& v, const LocalEnuFrame& frame, const SensorNoi
                 {"orientation", Orientation(v.truth_hpr)}};
   j["map"] = map_name;
   // Not part of §4: provenance and the sensor's true errors, for whoever reads the scene.
-  j["synth"] = {{"generator", "citypose-synth"},
-                {"seed", seed},
-                {"index", index},
-                {"image", name + ".jpg"},
-                {"label", name + "_label.png"},
-                {"width", v.camera.width},
-                {"height", v.camera.height},
-                {"sensorPositionErrorM", v.sensor_position_error_m},
-                {"sensorRotationErrorDeg", v.sensor_rotation_error_deg},
-                {"facadeFraction", v.facade_fraction},
-                {"enuOrigin", {{"latitude", frame.origin().lat}, {"longitude", frame.origin().lon}}},
-                {"truthEnuM",
-                 {v.truth.cam_in_world.x(), v.truth.cam_in_world.y(), v.truth.cam_in_world.z()}},
-                {"trees", v.objects.trees.size()},
-                {"clutter", v.objects.clutter.size()}};
+  j["synth"] = {
+      {"generator", "citypose-synth"},
+      {"seed", seed},
+      {"index", index},
+      {"image", name + ".jpg"},
+      {"label", name + "_label.png"},
+      {"width", v.camera.width},
+      {"height", v.camera.height},
+      {"sensorPositionErrorM", v.sensor_position_error_m},
+      {"sensorRotationErrorDeg", v.sensor_rotation_error_deg},
+      {"facadeFraction", v.facade_fraction},
+      {"enuOrigin", {{"latitude", frame.origin().lat}, {"longitude", frame.origin().lon}}},
+      {"truthEnuM", {v.truth.cam_in_world.x(), v.truth.cam_in_world.y(), v.truth.cam_in_world.z()}},
+      {"trees", v.objects.trees.size()},
+      {"clutter", v.objects.clutter.size()}};
   return j;
 }
 
@@ -86,7 +94,8 @@ cv::Mat ContactSheet(const std::vector<std::pair<std::string, cv::Mat>>& images)
   cv::Mat sheet(rows * ch, cols * cw, CV_8UC3, cv::Scalar(30, 30, 30));
   for (size_t i = 0; i < images.size() && i < 12; ++i) {
     const cv::Mat& im = images[i].second;
-    const double s = std::min(static_cast<double>(cw - 4) / im.cols, static_cast<double>(ch - 4) / im.rows);
+    const double s =
+        std::min(static_cast<double>(cw - 4) / im.cols, static_cast<double>(ch - 4) / im.rows);
     cv::Mat small;
     cv::resize(im, small, cv::Size(), s, s, cv::INTER_AREA);
     const int x = static_cast<int>(i % cols) * cw + (cw - small.cols) / 2;
@@ -108,27 +117,45 @@ int Run(int argc, char** argv) {
   ClutterOptions clutter;
   RenderOptions render;
   po::options_description desc("citypose-synth options");
-  desc.add_options()("help,h", "this help")
-      ("map", po::value(&map_path)->required(), "OSM map file (.osm, .osm.pbf)")
-      ("count", po::value(&count)->default_value(count), "number of scenes")
-      ("seed", po::value(&seed)->default_value(seed), "random seed (scenes are deterministic)")
-      ("out", po::value(&out_dir)->required(), "output directory (created)")
-      ("textures", po::value(&textures_dir),
-       "LabelMeFacade directory: photo textures from its train split (train.txt)")
-      ("overlay", po::bool_switch(&overlay), "also write NAME_overlay.jpg (truth outline)")
-      ("contact-sheet", po::value(&contact_sheet), "write a 4x3 grid of the first 12 overlays")
-      ("prefix", po::value(&prefix)->default_value("scene"), "scene file name prefix")
-      ("no-clutter", po::bool_switch(&no_clutter), "no trees, people or cars")
-      ("no-photometric", po::bool_switch(&no_photometric), "no exposure/blur/noise stage")
-      ("position-error-mean", po::value(&noise.position_error_mean_m)->default_value(noise.position_error_mean_m), "sensor position error mean (m)")
-      ("position-error-max", po::value(&noise.position_error_max_m)->default_value(noise.position_error_max_m), "sensor position error max (m)")
-      ("heading-error-sigma", po::value(&noise.heading_error_sigma_deg)->default_value(noise.heading_error_sigma_deg), "sensor heading error sigma (deg)")
-      ("heading-error-max", po::value(&noise.heading_error_max_deg)->default_value(noise.heading_error_max_deg), "sensor heading error max (deg)")
-      ("tilt-error-sigma", po::value(&noise.tilt_error_sigma_deg)->default_value(noise.tilt_error_sigma_deg), "sensor pitch/roll error sigma (deg)")
-      ("min-facade", po::value(&camera_options.min_facade_fraction)->default_value(camera_options.min_facade_fraction), "minimum visible façade share")
-      ("width", po::value(&camera_options.long_side_px)->default_value(camera_options.long_side_px), "long image side (px)")
-      ("height", po::value(&camera_options.short_side_px)->default_value(camera_options.short_side_px), "short image side (px)")
-      ("portrait-probability", po::value(&camera_options.portrait_probability)->default_value(camera_options.portrait_probability), "share of portrait images");
+  desc.add_options()("help,h", "this help")("map", po::value(&map_path)->required(),
+                                            "OSM map file (.osm, .osm.pbf)")(
+      "count", po::value(&count)->default_value(count), "number of scenes")(
+      "seed", po::value(&seed)->default_value(seed), "random seed (scenes are deterministic)")(
+      "out", po::value(&out_dir)->required(), "output directory (created)")(
+      "textures", po::value(&textures_dir),
+      "LabelMeFacade directory: photo textures from its train split (train.txt)")(
+      "overlay", po::bool_switch(&overlay), "also write NAME_overlay.jpg (truth outline)")(
+      "contact-sheet", po::value(&contact_sheet), "write a 4x3 grid of the first 12 overlays")(
+      "prefix", po::value(&prefix)->default_value("scene"), "scene file name prefix")(
+      "no-clutter", po::bool_switch(&no_clutter), "no trees, people or cars")(
+      "no-photometric", po::bool_switch(&no_photometric), "no exposure/blur/noise stage")(
+      "position-error-mean",
+      po::value(&noise.position_error_mean_m)->default_value(noise.position_error_mean_m),
+      "sensor position error mean (m)")(
+      "position-error-max",
+      po::value(&noise.position_error_max_m)->default_value(noise.position_error_max_m),
+      "sensor position error max (m)")(
+      "heading-error-sigma",
+      po::value(&noise.heading_error_sigma_deg)->default_value(noise.heading_error_sigma_deg),
+      "sensor heading error sigma (deg)")(
+      "heading-error-max",
+      po::value(&noise.heading_error_max_deg)->default_value(noise.heading_error_max_deg),
+      "sensor heading error max (deg)")(
+      "tilt-error-sigma",
+      po::value(&noise.tilt_error_sigma_deg)->default_value(noise.tilt_error_sigma_deg),
+      "sensor pitch/roll error sigma (deg)")(
+      "min-facade",
+      po::value(&camera_options.min_facade_fraction)
+          ->default_value(camera_options.min_facade_fraction),
+      "minimum visible façade share")(
+      "width", po::value(&camera_options.long_side_px)->default_value(camera_options.long_side_px),
+      "long image side (px)")(
+      "height",
+      po::value(&camera_options.short_side_px)->default_value(camera_options.short_side_px),
+      "short image side (px)")("portrait-probability",
+                               po::value(&camera_options.portrait_probability)
+                                   ->default_value(camera_options.portrait_probability),
+                               "share of portrait images");
   po::variables_map vm;
   try {
     po::store(po::parse_command_line(argc, argv, desc), vm);
@@ -175,11 +202,14 @@ int Run(int argc, char** argv) {
       return 1;
     }
     textures = std::move(lib).value();
-    std::fprintf(stderr, "textures: %d photos -> %zu facade, %zu ground, %zu vegetation, %zu sky patches\n",
-                 textures->images_read, textures->facades.size(), textures->grounds.size(),
-                 textures->vegetation.size(), textures->skies.size());
+    std::fprintf(stderr,
+                 "textures: %d photos -> %zu wall, %zu window, %zu ground, %zu vegetation, %zu sky "
+                 "patches\n",
+                 textures->images_read, textures->walls.size(), textures->windows.size(),
+                 textures->grounds.size(), textures->vegetation.size(), textures->skies.size());
   }
-  const double load_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double load_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::fprintf(stderr, "map %s: %zu buildings (%zu walls), %zu streets, loaded in %.1f s\n",
                map_path.c_str(), buildings, geometry->walls().size(), streets, load_s);
 
@@ -191,7 +221,7 @@ int Run(int argc, char** argv) {
   }
   const std::string map_name = std::filesystem::path(map_path).filename().string();
   std::vector<std::pair<std::string, cv::Mat>> sheet_images;
-  double render_ms_total = 0;
+  double render_ms_total = 0, render_cpu_ms_total = 0;
   int written = 0, failed = 0;
   for (int i = 0; i < count; ++i) {
     char name_buf[64];
@@ -206,10 +236,12 @@ int Run(int argc, char** argv) {
       continue;
     }
     const auto tr = std::chrono::steady_clock::now();
-    StatusOr<RenderedScene> r = RenderScene(*geometry, view->objects, view->truth, view->camera,
-                                            render, textures ? &*textures : nullptr,
-                                            synth::SubSeed(scene_seed, 1));
+    const double cpu0 = ThreadCpuMs();
+    StatusOr<RenderedScene> r =
+        RenderScene(*geometry, view->objects, view->truth, view->camera, render,
+                    textures ? &*textures : nullptr, synth::SubSeed(scene_seed, 1));
     const auto te = std::chrono::steady_clock::now();
+    const double render_cpu_ms = ThreadCpuMs() - cpu0;
     if (!r.ok()) {
       std::fprintf(stderr, "\n%s: %s\n", name.c_str(), r.status().ToString().c_str());
       ++failed;
@@ -218,8 +250,10 @@ int Run(int argc, char** argv) {
     const double render_ms = std::chrono::duration<double, std::milli>(te - tr).count();
     const double sample_ms = std::chrono::duration<double, std::milli>(tr - ts).count();
     render_ms_total += render_ms;
+    render_cpu_ms_total += render_cpu_ms;
     const std::filesystem::path base = std::filesystem::path(out_dir) / name;
-    bool ok = cv::imwrite(base.string() + ".jpg", r->photo, {cv::IMWRITE_JPEG_QUALITY, r->jpeg_quality});
+    bool ok =
+        cv::imwrite(base.string() + ".jpg", r->photo, {cv::IMWRITE_JPEG_QUALITY, r->jpeg_quality});
     ok = ok && cv::imwrite(base.string() + "_label.png", r->label);
     {
       std::ofstream js(base.string() + ".json");
@@ -228,9 +262,12 @@ int Run(int argc, char** argv) {
     }
     if (overlay || (!contact_sheet.empty() && sheet_images.size() < 12)) {
       cv::Mat over = r->photo.clone();
-      const Status s = DrawModelOutline(*geometry, view->truth, view->camera, cv::Scalar(0, 255, 0), &over);
+      const Status s =
+          DrawModelOutline(*geometry, view->truth, view->camera, cv::Scalar(0, 255, 0), &over);
       if (!s.ok()) std::fprintf(stderr, "\n%s: overlay: %s\n", name.c_str(), s.ToString().c_str());
-      if (overlay) ok = ok && cv::imwrite(base.string() + "_overlay.jpg", over, {cv::IMWRITE_JPEG_QUALITY, 90});
+      if (overlay)
+        ok =
+            ok && cv::imwrite(base.string() + "_overlay.jpg", over, {cv::IMWRITE_JPEG_QUALITY, 90});
       if (sheet_images.size() < 12) sheet_images.push_back({name, over});
     }
     if (!ok) {
@@ -238,13 +275,16 @@ int Run(int argc, char** argv) {
       return 1;
     }
     ++written;
-    std::fprintf(stderr, "\r[%d/%d] %s  %dx%d  render %.0f ms  sampling %.0f ms (%d tries)   ", i + 1,
-                 count, name.c_str(), view->camera.width, view->camera.height, render_ms, sample_ms,
-                 view->attempts);
+    std::fprintf(stderr,
+                 "\r[%d/%d] %s  %dx%d  render %.0f ms (cpu %.0f)  sampling %.0f ms (%d tries)   ",
+                 i + 1, count, name.c_str(), view->camera.width, view->camera.height, render_ms,
+                 render_cpu_ms, sample_ms, view->attempts);
     std::fflush(stderr);
   }
-  std::fprintf(stderr, "\n%d scenes written to %s (%d failed), mean render %.0f ms\n", written,
-               out_dir.c_str(), failed, written > 0 ? render_ms_total / written : 0.0);
+  std::fprintf(stderr,
+               "\n%d scenes written to %s (%d failed), mean render %.0f ms wall, %.0f ms cpu\n",
+               written, out_dir.c_str(), failed, written > 0 ? render_ms_total / written : 0.0,
+               written > 0 ? render_cpu_ms_total / written : 0.0);
   if (!contact_sheet.empty() && !sheet_images.empty()) {
     if (!cv::imwrite(contact_sheet, ContactSheet(sheet_images), {cv::IMWRITE_JPEG_QUALITY, 90})) {
       std::cerr << "citypose-synth: cannot write " << contact_sheet << "\n";

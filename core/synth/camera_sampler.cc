@@ -65,9 +65,9 @@ double TruncatedNormal(Rng& rng, double sigma, double max) {
 
 double HeadingOf(const Vec2& v) { return WrapDeg360(RadToDeg(std::atan2(v.x(), v.y()))); }
 
-void PlaceClutter(const SceneGeometry& g, const std::vector<Segment>& segs,
-                  const ClutterOptions& o, const CameraPose& pose, const PinholeCamera& cam,
-                  Rng& rng, SceneObjects* objects) {
+void PlaceClutter(const SceneGeometry& g, const std::vector<Segment>& segs, const ClutterOptions& o,
+                  const CameraPose& pose, const PinholeCamera& cam, Rng& rng,
+                  SceneObjects* objects) {
   if (rng.Chance(o.empty_probability)) return;
   // A label render at modest resolution tells where ground is visible in front of façades.
   RenderOptions ro;
@@ -80,7 +80,8 @@ void PlaceClutter(const SceneGeometry& g, const std::vector<Segment>& segs,
   for (int y = 0; y < small.height; ++y) {
     for (int x = 0; x < small.width; ++x) {
       const float d = r->depth.at<float>(y, x);
-      if (r->label.at<uint8_t>(y, x) == kClassGround && d >= o.min_distance_m && d <= o.max_distance_m) {
+      if (r->label.at<uint8_t>(y, x) == kClassGround && d >= o.min_distance_m &&
+          d <= o.max_distance_m) {
         ground.push_back({x, y});
       }
     }
@@ -182,7 +183,8 @@ bool CameraSamplerOptions::IsValid(std::string* error) const {
       long_side_px > 8192) {
     return fail("bad image size");
   }
-  if (!(portrait_probability >= 0 && portrait_probability <= 1)) return fail("bad portrait probability");
+  if (!(portrait_probability >= 0 && portrait_probability <= 1))
+    return fail("bad portrait probability");
   if (!(min_pitch_deg >= -89 && max_pitch_deg >= min_pitch_deg && max_pitch_deg <= 89)) {
     return fail("bad pitch range");
   }
@@ -209,7 +211,8 @@ bool SensorNoiseOptions::IsValid(std::string* error) const {
   if (position_error_mean_m > 0 && position_error_max_m < 0.5 * position_error_mean_m) {
     return fail("position_error_max_m too small for the mean");
   }
-  if (!(heading_error_sigma_deg >= 0 && heading_error_max_deg >= 0 && heading_error_max_deg <= 180)) {
+  if (!(heading_error_sigma_deg >= 0 && heading_error_max_deg >= 0 &&
+        heading_error_max_deg <= 180)) {
     return fail("bad heading error");
   }
   if (!(tilt_error_sigma_deg >= 0 && tilt_error_max_deg >= 0 && tilt_error_max_deg < 45)) {
@@ -232,9 +235,9 @@ bool ClutterOptions::IsValid(std::string* error) const {
   return true;
 }
 
-StatusOr<SampledView> SampleView(const SceneGeometry& geometry,
-                                 const CameraSamplerOptions& co, const SensorNoiseOptions& no,
-                                 const ClutterOptions& clo, uint64_t seed) {
+StatusOr<SampledView> SampleView(const SceneGeometry& geometry, const CameraSamplerOptions& co,
+                                 const SensorNoiseOptions& no, const ClutterOptions& clo,
+                                 uint64_t seed) {
   std::string error;
   if (!co.IsValid(&error)) return InvalidArgumentError("CameraSamplerOptions: " + error);
   if (!no.IsValid(&error)) return InvalidArgumentError("SensorNoiseOptions: " + error);
@@ -254,8 +257,10 @@ StatusOr<SampledView> SampleView(const SceneGeometry& geometry,
   check.max_distance_m = 400;
   for (int attempt = 1; attempt <= co.max_attempts; ++attempt) {
     const double pick = rng.Uniform(0, total);
-    const size_t si = std::min(segs.size() - 1, static_cast<size_t>(
-        std::lower_bound(cumulative.begin(), cumulative.end(), pick) - cumulative.begin()));
+    const size_t si =
+        std::min(segs.size() - 1,
+                 static_cast<size_t>(std::lower_bound(cumulative.begin(), cumulative.end(), pick) -
+                                     cumulative.begin()));
     const Segment& s = segs[si];
     const Vec2 dir = (s.b - s.a).normalized();
     const Vec2 perp(-dir.y(), dir.x());
@@ -265,14 +270,16 @@ StatusOr<SampledView> SampleView(const SceneGeometry& geometry,
     // Draw every random number of the attempt before any rejection so attempts stay aligned.
     const bool across = rng.Chance(co.across_street_probability);
     const double sign = rng.Chance(0.5) ? 1.0 : -1.0;
-    const double off = across ? rng.Uniform(-co.max_yaw_off_perpendicular_deg, co.max_yaw_off_perpendicular_deg)
-                              : rng.Uniform(-30.0, 30.0);
+    const double off =
+        across ? rng.Uniform(-co.max_yaw_off_perpendicular_deg, co.max_yaw_off_perpendicular_deg)
+               : rng.Uniform(-30.0, 30.0);
     const double pitch = rng.Uniform(co.min_pitch_deg, co.max_pitch_deg);
     const double roll = rng.Uniform(-co.max_abs_roll_deg, co.max_abs_roll_deg);
     const double hfov = rng.Uniform(co.min_hfov_deg, co.max_hfov_deg);
     const bool portrait = rng.Chance(co.portrait_probability);
     if (geometry.InsideBuilding(p, co.camera_height_m)) continue;
-    if (geometry.DistanceToNearestWall(p, co.min_wall_clearance_m) < co.min_wall_clearance_m) continue;
+    if (geometry.DistanceToNearestWall(p, co.min_wall_clearance_m) < co.min_wall_clearance_m)
+      continue;
 
     const Vec2 base = (across ? perp : dir) * sign;
     const double heading = WrapDeg360(HeadingOf(base) + off);
@@ -285,7 +292,8 @@ StatusOr<SampledView> SampleView(const SceneGeometry& geometry,
     view.camera = PinholeCamera::FromHorizontalFov(w, h, hfov);
     const PinholeCamera small =
         view.camera.Scaled(static_cast<double>(co.check_width_px) / co.long_side_px);
-    const StatusOr<RenderedScene> r = RenderScene(geometry, {}, view.truth, small, check, nullptr, 0);
+    const StatusOr<RenderedScene> r =
+        RenderScene(geometry, {}, view.truth, small, check, nullptr, 0);
     if (!r.ok()) return r.status();
     int facade = 0;
     std::vector<float> depths;

@@ -145,8 +145,8 @@ void SceneGeometry::Index() {
 
 std::vector<uint32_t> SceneGeometry::WallsNear(const Eigen::Vector2d& p, double radius_m) const {
   std::vector<uint32_t> out;
-  if (p.x() + radius_m < min_.x() || p.x() - radius_m > max_.x() ||
-      p.y() + radius_m < min_.y() || p.y() - radius_m > max_.y()) {
+  if (p.x() + radius_m < min_.x() || p.x() - radius_m > max_.x() || p.y() + radius_m < min_.y() ||
+      p.y() - radius_m > max_.y()) {
     return out;
   }
   const int x0 = CellX(p.x() - radius_m);

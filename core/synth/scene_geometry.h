@@ -14,8 +14,8 @@
 namespace citypose {
 
 struct SceneWall {
-  Eigen::Vector2d a = Eigen::Vector2d::Zero();  // start, ENU metres
-  Eigen::Vector2d b = Eigen::Vector2d::Zero();  // end
+  Eigen::Vector2d a = Eigen::Vector2d::Zero();           // start, ENU metres
+  Eigen::Vector2d b = Eigen::Vector2d::Zero();           // end
   Eigen::Vector2d direction = Eigen::Vector2d::UnitX();  // unit, a -> b
   Eigen::Vector2d normal = Eigen::Vector2d::UnitY();     // unit, outward (away from material)
   double length_m = 0.0;
@@ -66,8 +66,7 @@ class SceneGeometry {
 };
 
 // Point in polygon (even-odd over all rings), ENU metres.
-bool PointInRings(const std::vector<std::vector<Eigen::Vector2d>>& rings,
-                  const Eigen::Vector2d& p);
+bool PointInRings(const std::vector<std::vector<Eigen::Vector2d>>& rings, const Eigen::Vector2d& p);
 // Distance from p to segment ab.
 double PointSegmentDistance(const Eigen::Vector2d& p, const Eigen::Vector2d& a,
                             const Eigen::Vector2d& b);

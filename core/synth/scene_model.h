@@ -35,7 +35,7 @@ struct TreeObject {
   Eigen::Vector2d position = Eigen::Vector2d::Zero();
   double trunk_height_m = 2.5;  // where the crown starts
   double trunk_radius_m = 0.18;
-  double crown_radius_m = 2.5;   // horizontal semi-axis of the crown ellipsoid
+  double crown_radius_m = 2.5;       // horizontal semi-axis of the crown ellipsoid
   double crown_half_height_m = 2.8;  // vertical semi-axis
   uint32_t seed = 0;
 };

@@ -1,13 +1,12 @@
 #include "core/synth/scene_renderer.h"
 
-#include <opencv2/imgproc.hpp>
-
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <opencv2/imgproc.hpp>
 #include <optional>
 #include <utility>
 
@@ -62,7 +61,8 @@ float Fbm2(double x, double y, int octaves, uint32_t seed, double footprint = 0.
   double f = 1.0;
   for (int o = 0; o < octaves; ++o) {
     const float fade = std::clamp(static_cast<float>(2.0 - footprint * f * 2.0), 0.0f, 1.0f);
-    const float n = ValueNoise2(x * f, y * f, seed + static_cast<uint32_t>(o) * 1013u);
+    const float n =
+        fade > 0 ? ValueNoise2(x * f, y * f, seed + static_cast<uint32_t>(o) * 1013u) : 0.5f;
     sum += amp * (fade * n + (1.0f - fade) * 0.5f);
     norm += amp;
     amp *= 0.5f;
@@ -186,8 +186,7 @@ Lighting SampleLighting(Rng& rng, const TextureLibrary* textures) {
   }
   l.haze_m = rng.Uniform(900, 3000);
   if (textures != nullptr && !textures->sky_colours.empty() && rng.Chance(0.7)) {
-    const SkyColours& s =
-        textures->sky_colours[rng.Next() % textures->sky_colours.size()];
+    const SkyColours& s = textures->sky_colours[rng.Next() % textures->sky_colours.size()];
     l.zenith = FromCv(s.zenith);
     l.horizon = FromCv(s.horizon);
   }
@@ -220,8 +219,10 @@ struct FacadeStyle {
   double cornice_m = 0.6;
   bool ledges = false;
   bool mullion = true;
-  int photo = -1;  // façade patch index when photo-textured
-  double photo_m_per_px = 0.03;
+  // Photo textures (TextureLibrary): wall material and up to two window crops; -1 = none.
+  int photo_wall = -1;
+  double photo_wall_m_per_px = 0.012;
+  std::array<int, 2> photo_windows = {-1, -1};
   Rgb photo_tint = Rgb(1, 1, 1);
   uint32_t seed = 0;
 };
@@ -294,12 +295,22 @@ FacadeStyle MakeStyle(const ExtrudedBuilding& b, const TextureLibrary* textures,
     s.ledges = false;
     s.mullion = false;
   }
-  if (textures != nullptr && !textures->facades.empty() && rng.Chance(photo_probability)) {
-    s.photo = static_cast<int>(rng.Next() % textures->facades.size());
-    s.photo_m_per_px = rng.Uniform(0.022, 0.036);
-    s.photo_tint = Rgb(static_cast<float>(rng.Uniform(0.9, 1.1)),
-                       static_cast<float>(rng.Uniform(0.92, 1.08)),
-                       static_cast<float>(rng.Uniform(0.9, 1.1)));
+  if (textures != nullptr && rng.Chance(photo_probability)) {
+    s.photo_tint = Rgb(static_cast<float>(rng.Uniform(0.92, 1.08)),
+                       static_cast<float>(rng.Uniform(0.94, 1.06)),
+                       static_cast<float>(rng.Uniform(0.92, 1.08)));
+    if (!textures->walls.empty() && s.material != Material::kGlass && rng.Chance(0.8)) {
+      s.photo_wall = static_cast<int>(rng.Below(textures->walls.size()));
+      s.photo_wall_m_per_px = rng.Uniform(0.008, 0.016);
+      const cv::Vec3f m = textures->walls[s.photo_wall].mean;
+      s.wall = Rgb(m[0], m[1], m[2]).cwiseProduct(s.photo_tint);
+      s.trim = s.wall * (rng.Chance(0.5) ? 0.8f : 1.15f);
+    }
+    if (!textures->windows.empty()) {
+      s.photo_windows[0] = static_cast<int>(rng.Below(textures->windows.size()));
+      s.photo_windows[1] = rng.Chance(0.5) ? static_cast<int>(rng.Below(textures->windows.size()))
+                                           : s.photo_windows[0];
+    }
   }
   return s;
 }
@@ -321,7 +332,7 @@ enum class Kind : uint8_t {
 
 struct Fragment {
   float depth = kInf;
-  float u = 0, v = 0;           // surface coordinates (wall: along, height; ground: x, y)
+  float u = 0, v = 0;            // surface coordinates (wall: along, height; ground: x, y)
   float nx = 0, ny = 0, nz = 1;  // world normal for curved objects
   uint32_t id = 0;
   Kind kind = Kind::kSky;
@@ -446,7 +457,11 @@ class GeometryPass {
  public:
   GeometryPass(const SceneGeometry& g, const CameraPose& pose, const PinholeCamera& cam,
                double near)
-      : g_(g), pose_(pose), cam_(cam), near_(near), rays_(MakeRayFrame(pose, cam)),
+      : g_(g),
+        pose_(pose),
+        cam_(cam),
+        near_(near),
+        rays_(MakeRayFrame(pose, cam)),
         frags_(static_cast<size_t>(cam.width) * cam.height) {}
 
   std::vector<Fragment>& fragments() { return frags_; }
@@ -545,9 +560,23 @@ class GeometryPass {
       const Vec3 hi(tr.position.x() + tr.crown_radius_m, tr.position.y() + tr.crown_radius_m, top);
       const PixelBox box = ProjectedAabb(lo, hi, pose_, cam_, near_);
       if (box.empty()) continue;
-      const Vec3 centre(tr.position.x(), tr.position.y(), tr.trunk_height_m + tr.crown_half_height_m);
+      const Vec3 centre(tr.position.x(), tr.position.y(),
+                        tr.trunk_height_m + tr.crown_half_height_m);
       const Vec3 scale(tr.crown_radius_m, tr.crown_radius_m, tr.crown_half_height_m);
-      const Vec3 o = (rays_.c - centre).cwiseQuotient(scale);
+      struct Blob {
+        Vec3 centre, scale;
+      };
+      std::array<Blob, 5> blobs;
+      blobs[0] = {centre, scale * 0.78};
+      for (int k = 1; k < 5; ++k) {
+        const double a = 2 * std::numbers::pi * (k + Unit(Hash(tr.seed, k, 1)) * 0.6) / 4.0;
+        const double rr = 0.42 + 0.12 * Unit(Hash(tr.seed, k, 2));
+        const double dz = (Unit(Hash(tr.seed, k, 3)) - 0.45) * 0.7;
+        const double sz = 0.5 + 0.12 * Unit(Hash(tr.seed, k, 4));
+        blobs[k] = {centre + Vec3(scale.x() * rr * std::cos(a), scale.y() * rr * std::sin(a),
+                                  scale.z() * dz),
+                    scale * sz};
+      }
       const Vec2 oc = rays_.c.head<2>() - tr.position;
       const double trunk_top = tr.trunk_height_m + tr.crown_half_height_m;
       for (int y = box.y0; y <= box.y1; ++y) {
@@ -577,32 +606,49 @@ class GeometryPass {
               }
             }
           }
-          // Crown: ellipsoid with holes where the leaf noise is thin; a ray through a hole on
-          // the near side may still hit leaves on the far side.
-          const Vec3 ds = d.cwiseQuotient(scale);
-          const double qa = ds.squaredNorm(), qb = 2 * ds.dot(o), qc = o.squaredNorm() - 1;
-          const double disc = qb * qb - 4 * qa * qc;
-          if (disc < 0) continue;
-          const double sq = std::sqrt(disc);
-          for (double t : {(-qb - sq) / (2 * qa), (-qb + sq) / (2 * qa)}) {
-            if (t < near_ || t >= f.depth) continue;
-            const Vec3 p = rays_.c + t * d;
-            const Vec3 local = (p - centre).cwiseQuotient(scale);
-            const float leaf = Fbm3(p * 0.9 + Vec3(tr.seed % 97, 0, 0), 3, tr.seed);
-            // Denser towards the centre of the silhouette: fewer holes at the crown's middle.
-            const double rim = std::sqrt(std::max(0.0, 1.0 - local.head<2>().squaredNorm()));
-            if (leaf < 0.42 - 0.12 * rim) continue;
-            Vec3 n = local.cwiseQuotient(scale).normalized();
-            if (t != (-qb - sq) / (2 * qa)) n = -n;
-            f.depth = static_cast<float>(t);
+          // Crown: a cluster of ellipsoids (a lumpy silhouette) with holes where the leaf noise
+          // is thin; a ray through a hole may still hit leaves behind it. Far away the holes
+          // close (the noise would only alias into speckles).
+          const double footprint = d.norm() * f.depth / cam_.fx;
+          const double hole_scale =
+              std::clamp(1.0 - (std::min<double>(footprint, 1e3) - 0.08) / 0.25, 0.0, 1.0);
+          double best_t = f.depth;
+          Vec3 best_n = Vec3::UnitZ();
+          float best_leaf = 0.5f;
+          for (const Blob& b : blobs) {
+            const Vec3 ob = (rays_.c - b.centre).cwiseQuotient(b.scale);
+            const Vec3 ds = d.cwiseQuotient(b.scale);
+            const double qa = ds.squaredNorm(), qb = 2 * ds.dot(ob), qc = ob.squaredNorm() - 1;
+            const double disc = qb * qb - 4 * qa * qc;
+            if (disc < 0) continue;
+            const double sq = std::sqrt(disc);
+            for (int side = 0; side < 2; ++side) {
+              const double t = (-qb + (side == 0 ? -sq : sq)) / (2 * qa);
+              if (t < near_ || t >= best_t) continue;
+              const Vec3 p = rays_.c + t * d;
+              const Vec3 local = (p - b.centre).cwiseQuotient(b.scale);
+              const float leaf = Fbm3(p * 1.3 + Vec3(tr.seed % 97, 0, 0), 3, tr.seed);
+              const double rim = std::sqrt(std::max(0.0, 1.0 - local.head<2>().squaredNorm()));
+              if (leaf < (0.45 - 0.15 * rim) * hole_scale) continue;
+              Vec3 n = local.cwiseQuotient(b.scale).normalized();
+              const Vec3 whole = (p - centre).cwiseQuotient(scale.cwiseProduct(scale)).normalized();
+              n = (0.5 * n + 0.5 * whole).normalized();
+              best_t = t;
+              best_n = side == 0 ? n : Vec3(-0.3 * n);
+              best_leaf = leaf;
+              break;
+            }
+          }
+          if (best_t < f.depth) {
+            f.depth = static_cast<float>(best_t);
             f.kind = Kind::kCrown;
             f.id = ti;
-            f.u = leaf;
-            f.v = static_cast<float>(local.z());
-            f.nx = static_cast<float>(n.x());
-            f.ny = static_cast<float>(n.y());
-            f.nz = static_cast<float>(n.z());
-            break;
+            f.u = best_leaf;
+            const Vec3 p = rays_.c + best_t * d;
+            f.v = static_cast<float>((p.z() - centre.z()) / scale.z());
+            f.nx = static_cast<float>(best_n.x());
+            f.ny = static_cast<float>(best_n.y());
+            f.nz = static_cast<float>(best_n.z());
           }
         }
       }
@@ -645,8 +691,7 @@ class GeometryPass {
       } else {
         const double leg = 0.48 * ob.height_m;
         boxes.push_back({Vec3(-hl * 0.6, -hw * 0.8, 0), Vec3(hl * 0.6, hw * 0.8, leg), 0});
-        boxes.push_back(
-            {Vec3(-hl * 0.7, -hw, leg), Vec3(hl * 0.7, hw, ob.height_m - 0.24), 1});
+        boxes.push_back({Vec3(-hl * 0.7, -hw, leg), Vec3(hl * 0.7, hw, ob.height_m - 0.24), 1});
         boxes.push_back({Vec3(-0.1, -0.09, ob.height_m - 0.24), Vec3(0.1, 0.09, ob.height_m), 2});
       }
       for (int y = box.y0; y <= box.y1; ++y) {
@@ -711,83 +756,201 @@ std::vector<uint32_t> BuildingsOf(const SceneGeometry& g, const std::vector<uint
 }
 
 // ---------------------------------------------------------------------------------------------
-// Ground raster: signed distance to the asphalt edge, distance to carriageway centre lines and
-// to walls, on a grid around the camera (bilinear lookups keep curbs smooth up close).
+// Ground fields: exact distances from a ground point to carriageway edges, centre lines and wall
+// feet, through a grid of the segments near the camera (a rasterised distance transform shows
+// its pixels as saw-tooth curbs right in front of the camera).
 
-class GroundRaster {
+class SegmentGrid {
  public:
-  GroundRaster(const SceneGeometry& g, const Vec2& centre, double radius_m, double res_m)
-      : origin_(centre - Vec2(radius_m, radius_m)), res_(res_m),
-        n_(static_cast<int>(std::ceil(2 * radius_m / res_m))) {
-    cv::Mat asphalt(n_, n_, CV_8UC1, cv::Scalar(0));
-    cv::Mat centre_lines(n_, n_, CV_8UC1, cv::Scalar(255));
-    cv::Mat walls(n_, n_, CV_8UC1, cv::Scalar(255));
-    const int shift = 4;
-    auto pt = [&](const Vec2& p) {
-      const Vec2 q = (p - origin_) / res_ * (1 << shift);
-      return cv::Point(static_cast<int>(std::lround(std::clamp(q.x(), -1e7, 1e7))),
-                       static_cast<int>(std::lround(std::clamp(q.y(), -1e7, 1e7))));
-    };
+  struct Item {
+    Vec2 a, b;
+    double value;  // per-segment payload (half width)
+  };
+
+  SegmentGrid(const Vec2& centre, double radius_m, double cell_m)
+      : origin_(centre - Vec2(radius_m, radius_m)),
+        cell_(cell_m),
+        n_(static_cast<int>(std::ceil(2 * radius_m / cell_m))),
+        cells_(static_cast<size_t>(n_) * n_) {}
+
+  // Registers the segment in every cell within `reach` of it (by cell bounding boxes).
+  void Add(const Vec2& a, const Vec2& b, double value, double reach) {
+    const Vec2 lo = a.cwiseMin(b) - Vec2(reach, reach), hi = a.cwiseMax(b) + Vec2(reach, reach);
+    const int x0 = std::max(0, Cell(lo.x() - origin_.x())),
+              x1 = std::min(n_ - 1, Cell(hi.x() - origin_.x()));
+    const int y0 = std::max(0, Cell(lo.y() - origin_.y())),
+              y1 = std::min(n_ - 1, Cell(hi.y() - origin_.y()));
+    if (x0 > x1 || y0 > y1) return;
+    const uint32_t id = static_cast<uint32_t>(items_.size());
+    items_.push_back({a, b, value});
+    const double half_diag = cell_ * std::numbers::sqrt2 / 2;
+    for (int y = y0; y <= y1; ++y) {
+      for (int x = x0; x <= x1; ++x) {
+        const Vec2 c = origin_ + Vec2((x + 0.5) * cell_, (y + 0.5) * cell_);
+        if (PointSegmentDistance(c, a, b) > reach + half_diag) continue;
+        cells_[static_cast<size_t>(y) * n_ + x].push_back(id);
+      }
+    }
+  }
+
+  // Items registered in p's cell (empty outside the grid).
+  template <typename F>
+  void ForEach(const Vec2& p, F&& f) const {
+    const int x = Cell(p.x() - origin_.x()), y = Cell(p.y() - origin_.y());
+    if (x < 0 || y < 0 || x >= n_ || y >= n_) return;
+    for (uint32_t id : cells_[static_cast<size_t>(y) * n_ + x]) f(items_[id]);
+  }
+
+ private:
+  int Cell(double d) const { return static_cast<int>(std::floor(d / cell_)); }
+
+  Vec2 origin_;
+  double cell_;
+  int n_;
+  std::vector<Item> items_;
+  std::vector<std::vector<uint32_t>> cells_;
+};
+
+class GroundFields {
+ public:
+  static constexpr double kReach = 1.5;  // beyond the asphalt edge: plain sidewalk
+  static constexpr double kWallReach = 4.0;
+
+  GroundFields(const SceneGeometry& g, const Vec2& centre, double radius_m)
+      : roads_(centre, radius_m, 6.0),
+        centres_(centre, radius_m, 6.0),
+        walls_(centre, radius_m, 6.0) {
     for (const StreetPolyline& s : g.model().streets) {
       if (!s.carriageway) continue;
-      const int thickness = std::max(1, static_cast<int>(std::lround(2 * s.half_width_m / res_)));
       for (size_t i = 0; i + 1 < s.points.size(); ++i) {
-        if (!Near(s.points[i], s.points[i + 1], radius_m)) continue;
-        cv::line(asphalt, pt(s.points[i]), pt(s.points[i + 1]), cv::Scalar(255), thickness,
-                 cv::LINE_8, shift);
-        if (s.half_width_m >= 4.0) {
-          cv::line(centre_lines, pt(s.points[i]), pt(s.points[i + 1]), cv::Scalar(0), 1,
-                   cv::LINE_8, shift);
-        }
+        roads_.Add(s.points[i], s.points[i + 1], s.half_width_m, s.half_width_m + kReach);
+        if (s.half_width_m >= 4.0) centres_.Add(s.points[i], s.points[i + 1], 0.0, 0.5);
       }
     }
     for (uint32_t wi : g.WallsNear(centre, radius_m * 1.5)) {
       const SceneWall& w = g.walls()[wi];
-      if (w.z0 > 0.5) continue;
-      cv::line(walls, pt(w.a), pt(w.b), cv::Scalar(0), 1, cv::LINE_8, shift);
+      if (w.z0 < 0.5) walls_.Add(w.a, w.b, 0.0, kWallReach);
     }
-    cv::Mat outside, inside;
-    cv::distanceTransform(~asphalt, outside, cv::DIST_L2, cv::DIST_MASK_5);
-    cv::distanceTransform(asphalt, inside, cv::DIST_L2, cv::DIST_MASK_5);
-    edge_ = outside - inside;  // metres after scaling: > 0 off the road, < 0 on it
-    edge_ *= res_;
-    cv::distanceTransform(centre_lines, centre_, cv::DIST_L2, cv::DIST_MASK_5);
-    centre_ *= res_;
-    cv::distanceTransform(walls, walls_, cv::DIST_L2, cv::DIST_MASK_5);
-    walls_ *= res_;
-    any_road_ = cv::countNonZero(asphalt) > 0;
   }
 
-  bool Inside(double x, double y) const {
-    const double gx = (x - origin_.x()) / res_, gy = (y - origin_.y()) / res_;
-    return gx >= 0 && gy >= 0 && gx < n_ - 1 && gy < n_ - 1;
+  // Signed distance to the asphalt edge (negative on the road), clamped to kReach.
+  double Edge(const Vec2& p) const {
+    double e = kReach;
+    roads_.ForEach(p, [&](const SegmentGrid::Item& it) {
+      e = std::min(e, PointSegmentDistance(p, it.a, it.b) - it.value);
+    });
+    return e;
   }
-  // Signed distance to the asphalt edge (negative on the road), metres; large when no road.
-  double Edge(double x, double y) const { return any_road_ ? Sample(edge_, x, y, 50) : 50; }
-  double Centre(double x, double y) const { return Sample(centre_, x, y, 50); }
-  double Wall(double x, double y) const { return Sample(walls_, x, y, 50); }
+  double Centre(const Vec2& p) const { return Nearest(centres_, p, 0.5); }
+  double Wall(const Vec2& p) const { return Nearest(walls_, p, kWallReach); }
 
  private:
-  bool Near(const Vec2& a, const Vec2& b, double r) const {
-    const Vec2 c = origin_ + Vec2(r, r);
-    return PointSegmentDistance(c, a, b) < r * 1.5;
-  }
-  double Sample(const cv::Mat& m, double x, double y, double fallback) const {
-    const double gx = (x - origin_.x()) / res_ - 0.5, gy = (y - origin_.y()) / res_ - 0.5;
-    if (!(gx >= 0 && gy >= 0 && gx < n_ - 1 && gy < n_ - 1)) return fallback;
-    const int ix = static_cast<int>(gx), iy = static_cast<int>(gy);
-    const double fx = gx - ix, fy = gy - iy;
-    const float* r0 = m.ptr<float>(iy);
-    const float* r1 = m.ptr<float>(iy + 1);
-    return (r0[ix] * (1 - fx) + r0[ix + 1] * fx) * (1 - fy) +
-           (r1[ix] * (1 - fx) + r1[ix + 1] * fx) * fy;
+  static double Nearest(const SegmentGrid& grid, const Vec2& p, double cap) {
+    double d = cap;
+    grid.ForEach(p, [&](const SegmentGrid::Item& it) {
+      d = std::min(d, PointSegmentDistance(p, it.a, it.b));
+    });
+    return d;
   }
 
-  Vec2 origin_;
-  double res_;
-  int n_;
-  cv::Mat edge_, centre_, walls_;
-  bool any_road_ = false;
+  SegmentGrid roads_, centres_, walls_;
+};
+
+// ---------------------------------------------------------------------------------------------
+// Sun shadows: an orthographic depth map along the sun direction (walls only), with bilinear
+// percentage-closer filtering so shadow edges are soft like a real sun's penumbra.
+
+class ShadowMap {
+ public:
+  ShadowMap(const SceneGeometry& g, const Vec3& sun, const Vec2& centre, double radius_m,
+            double texel_m)
+      : s_(sun.normalized()), texel_(texel_m) {
+    e1_ = s_.cross(Vec3::UnitZ());
+    if (e1_.norm() < 1e-6) e1_ = Vec3::UnitX();
+    e1_.normalize();
+    e2_ = s_.cross(e1_).normalized();
+    const double el = std::asin(std::clamp(s_.z(), 0.05, 1.0));
+    double hmax = 0;
+    for (uint32_t wi : g.WallsNear(centre, radius_m)) hmax = std::max(hmax, g.walls()[wi].z1);
+    const double reach = radius_m + std::min(250.0, hmax / std::tan(el));
+    const std::vector<uint32_t> walls = g.WallsNear(centre, reach);
+    for (uint32_t wi : walls) hmax = std::max(hmax, g.walls()[wi].z1);
+    // Extent: where the receivers (within radius of the camera, up to hmax) land in the map.
+    double u0 = 1e18, u1 = -1e18, v0 = 1e18, v1 = -1e18;
+    for (int i = 0; i < 8; ++i) {
+      const Vec3 p(centre.x() + ((i & 1) ? radius_m : -radius_m),
+                   centre.y() + ((i & 2) ? radius_m : -radius_m), (i & 4) ? hmax : 0.0);
+      u0 = std::min(u0, p.dot(e1_));
+      u1 = std::max(u1, p.dot(e1_));
+      v0 = std::min(v0, p.dot(e2_));
+      v1 = std::max(v1, p.dot(e2_));
+    }
+    const double longest = std::max(u1 - u0, v1 - v0);
+    if (longest / texel_ > 2500) texel_ = longest / 2500;
+    u0_ = u0;
+    v0_ = v0;
+    nu_ = static_cast<int>(std::ceil((u1 - u0) / texel_)) + 1;
+    nv_ = static_cast<int>(std::ceil((v1 - v0) / texel_)) + 1;
+    depth_.assign(static_cast<size_t>(nu_) * nv_, -kInf);
+    for (uint32_t wi : walls) Rasterise(g.walls()[wi]);
+  }
+
+  // Share of the sun visible from p (0 in shadow, 1 lit); `n` is the receiving surface normal.
+  float Visible(const Vec3& p, const Vec3& n) const {
+    const double cos_i = std::max(0.05, std::abs(n.dot(s_)));
+    const double bias = 0.15 + std::min(3.0, 1.5 * texel_ * std::sqrt(1 - cos_i * cos_i) / cos_i);
+    const double depth = p.dot(s_) + bias;
+    const double gu = (p.dot(e1_) - u0_) / texel_ - 0.5, gv = (p.dot(e2_) - v0_) / texel_ - 0.5;
+    if (!(gu >= 0 && gv >= 0 && gu < nu_ - 1 && gv < nv_ - 1)) return 1.0f;
+    const int iu = static_cast<int>(gu), iv = static_cast<int>(gv);
+    const double fu = gu - iu, fv = gv - iv;
+    auto lit = [&](int u, int v) {
+      return depth_[static_cast<size_t>(v) * nu_ + u] > depth ? 0.0 : 1.0;
+    };
+    return static_cast<float>((lit(iu, iv) * (1 - fu) + lit(iu + 1, iv) * fu) * (1 - fv) +
+                              (lit(iu, iv + 1) * (1 - fu) + lit(iu + 1, iv + 1) * fu) * fv);
+  }
+
+ private:
+  void Rasterise(const SceneWall& w) {
+    const Vec3 n(w.normal.x(), w.normal.y(), 0);
+    const double ns = n.dot(s_);
+    if (std::abs(ns) < 1e-3) return;  // edge-on to the sun: casts no area
+    double u0 = 1e18, u1 = -1e18, v0 = 1e18, v1 = -1e18;
+    for (int i = 0; i < 4; ++i) {
+      const Vec2& q = (i & 1) ? w.b : w.a;
+      const Vec3 p(q.x(), q.y(), (i & 2) ? w.z1 : w.z0);
+      u0 = std::min(u0, p.dot(e1_));
+      u1 = std::max(u1, p.dot(e1_));
+      v0 = std::min(v0, p.dot(e2_));
+      v1 = std::max(v1, p.dot(e2_));
+    }
+    const int iu0 = std::max(0, static_cast<int>(std::floor((u0 - u0_) / texel_))),
+              iu1 = std::min(nu_ - 1, static_cast<int>(std::ceil((u1 - u0_) / texel_)));
+    const int iv0 = std::max(0, static_cast<int>(std::floor((v0 - v0_) / texel_))),
+              iv1 = std::min(nv_ - 1, static_cast<int>(std::ceil((v1 - v0_) / texel_)));
+    const Vec3 a(w.a.x(), w.a.y(), 0);
+    const double na = n.dot(a);
+    const Vec3 dir(w.direction.x(), w.direction.y(), 0);
+    for (int v = iv0; v <= iv1; ++v) {
+      for (int u = iu0; u <= iu1; ++u) {
+        const Vec3 base = (u0_ + (u + 0.5) * texel_) * e1_ + (v0_ + (v + 0.5) * texel_) * e2_;
+        const double t = (na - n.dot(base)) / ns;
+        const Vec3 x = base + t * s_;
+        if (x.z() < w.z0 || x.z() > w.z1) continue;
+        const double along = (x - a).dot(dir);
+        if (along < 0 || along > w.length_m) continue;
+        float& d = depth_[static_cast<size_t>(v) * nu_ + u];
+        d = std::max(d, static_cast<float>(t));
+      }
+    }
+  }
+
+  Vec3 s_, e1_, e2_;
+  double texel_;
+  double u0_ = 0, v0_ = 0;
+  int nu_ = 0, nv_ = 0;
+  std::vector<float> depth_;  // largest depth towards the sun per texel (the occluder)
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -797,9 +960,15 @@ class Shader {
  public:
   Shader(const SceneGeometry& g, const SceneObjects& objects, const Lighting& light,
          const TextureLibrary* textures, const RenderOptions& options, const PinholeCamera& cam,
-         const RayFrame& rays, const GroundRaster* ground)
-      : g_(g), objects_(objects), l_(light), tex_(textures), cam_(cam), rays_(rays),
-        ground_(ground) {
+         const RayFrame& rays, const GroundFields* ground, const ShadowMap* shadow)
+      : g_(g),
+        objects_(objects),
+        l_(light),
+        tex_(textures),
+        cam_(cam),
+        rays_(rays),
+        ground_(ground),
+        shadow_(shadow) {
     styles_.resize(g.model().buildings.size());
     style_ready_.assign(g.model().buildings.size(), false);
     photo_probability_ = options.photo_facade_probability;
@@ -817,11 +986,6 @@ class Shader {
   uint8_t WallLabel(const Fragment& f) {
     const SceneWall& w = g_.walls()[f.id];
     const FacadeStyle& st = Style(w.building);
-    if (st.photo >= 0) {
-      const TexturePatch& p = tex_->facades[st.photo];
-      return SamplePatchLabel(p, (w.perimeter_offset_m + f.u) / st.photo_m_per_px,
-                              (w.z1 - f.v) / st.photo_m_per_px);
-    }
     FacadeLayout lay = Layout(w, st);
     return WindowAt(lay, st, f.u, f.v) ? kClassWindow : kClassFacade;
   }
@@ -829,6 +993,19 @@ class Shader {
   Rgb Shade(const Fragment& f, const Vec3& d) {
     const double dist = f.depth * d.norm();
     Rgb c = Rgb::Zero();
+    sun_visible_ = 1.0f;
+    if (shadow_ != nullptr && f.kind != Kind::kSky) {
+      Vec3 n(f.nx, f.ny, f.nz);
+      if (f.kind == Kind::kWall) {
+        const SceneWall& w = g_.walls()[f.id];
+        n = Vec3(w.normal.x(), w.normal.y(), 0);
+      } else if (f.kind == Kind::kGround || f.kind == Kind::kRoof) {
+        n = Vec3::UnitZ();
+      } else if (f.kind == Kind::kUnderside) {
+        n = -Vec3::UnitZ();
+      }
+      sun_visible_ = shadow_->Visible(rays_.c + static_cast<double>(f.depth) * d, n);
+    }
     switch (f.kind) {
       case Kind::kSky:
         return Sky(d.normalized());
@@ -839,7 +1016,8 @@ class Shader {
         c = Wall(f, d);
         break;
       case Kind::kRoof:
-        c = Rgb(0.35f, 0.33f, 0.32f) * (l_.ambient + l_.sun_strength * static_cast<float>(l_.sun.z()));
+        c = Rgb(0.35f, 0.33f, 0.32f) *
+            (l_.ambient + l_.sun_strength * static_cast<float>(l_.sun.z()));
         break;
       case Kind::kUnderside:
         c = Style(f.id).wall * (l_.ambient * 0.7f);
@@ -877,22 +1055,24 @@ class Shader {
     lay.z0 = w.z0;
     lay.z1 = w.z1;
     const double margin = 0.6;
-    lay.cols = std::max(0, static_cast<int>(std::floor((w.length_m - 2 * margin - st.win_w) /
-                                                       st.spacing)) + 1);
+    lay.cols = std::max(
+        0, static_cast<int>(std::floor((w.length_m - 2 * margin - st.win_w) / st.spacing)) + 1);
     if (w.length_m - 2 * margin < st.win_w) lay.cols = 0;
     lay.col_start = 0.5 * (w.length_m - (lay.cols - 1) * st.spacing - st.win_w);
     lay.ground_floor = w.z0 < 0.5 && st.material != Material::kGlass;
     lay.base = lay.ground_floor ? st.ground_m : w.z0 + (st.material == Material::kGlass ? 0 : 0.3);
     const double usable = w.z1 - st.cornice_m - lay.base;
-    lay.rows = std::max(0, static_cast<int>(std::floor((usable - st.sill - st.win_h) / st.storey_m)) + 1);
+    lay.rows =
+        std::max(0, static_cast<int>(std::floor((usable - st.sill - st.win_h) / st.storey_m)) + 1);
     if (usable < st.sill + st.win_h) lay.rows = 0;
     return lay;
   }
 
   static bool WindowAt(const FacadeLayout& lay, const FacadeStyle& st, double s, double z) {
     if (lay.ground_floor && z < st.ground_m) {
-      if (!st.shop) return InPulse(s, lay.col_start, st.spacing, st.win_w, lay.cols) &&
-                           z > 1.0 && z < std::min(st.ground_m - 0.5, 1.0 + st.win_h);
+      if (!st.shop)
+        return InPulse(s, lay.col_start, st.spacing, st.win_w, lay.cols) && z > 1.0 &&
+               z < std::min(st.ground_m - 0.5, 1.0 + st.win_h);
       const int units = std::max(1, static_cast<int>(std::lround(lay.len / st.shop_unit_m)));
       const double unit = lay.len / units;
       return InPulse(s, 0.35, unit, unit - 0.7, units) && z > 0.35 && z < st.ground_m - 1.0;
@@ -902,7 +1082,7 @@ class Shader {
   }
 
   Rgb Lit(const Rgb& albedo, const Vec3& n, float ao = 1.0f) const {
-    const float diffuse = static_cast<float>(std::max(0.0, n.dot(l_.sun)));
+    const float diffuse = static_cast<float>(std::max(0.0, n.dot(l_.sun))) * sun_visible_;
     const Rgb light = Rgb::Constant(l_.ambient * ao) + l_.sun_colour * (l_.sun_strength * diffuse);
     return albedo.cwiseProduct(light);
   }
@@ -940,11 +1120,12 @@ class Shader {
     const double dist = f.depth * d.norm();
     const double grazing = std::max(0.03, std::abs(d.normalized().z()));
     const double fp = dist / cam_.fx / grazing;  // metres per pixel along the view
-    double edge = 50, centre = 50, wall = 50;
-    if (ground_ != nullptr && ground_->Inside(x, y)) {
-      edge = ground_->Edge(x, y);
-      centre = ground_->Centre(x, y);
-      wall = ground_->Wall(x, y);
+    double edge = GroundFields::kReach, centre = 0.5, wall = GroundFields::kWallReach;
+    if (ground_ != nullptr) {
+      const Vec2 p(x, y);
+      edge = ground_->Edge(p);
+      centre = ground_->Centre(p);
+      wall = ground_->Wall(p);
     }
     const float big = Fbm2(x * 0.15, y * 0.15, 3, l_.seed + 5);
     const float fine = Fbm2(x * 3.0, y * 3.0, 4, l_.seed + 6, fp * 3.0);
@@ -955,8 +1136,8 @@ class Shader {
       const double m_per_px = 0.015;
       const Rgb t = FromCv(SamplePatch(p, x / m_per_px, y / m_per_px, fp / m_per_px));
       const Rgb rel = t.cwiseQuotient(FromCv(p.mean).cwiseMax(Rgb::Constant(0.05f)));
-      asphalt = asphalt.cwiseProduct(Mix(Rgb::Ones(), rel, 0.6));
-      sidewalk = sidewalk.cwiseProduct(Mix(Rgb::Ones(), rel, 0.6));
+      asphalt = asphalt.cwiseProduct(Mix(Rgb::Ones(), rel, 0.35));
+      sidewalk = sidewalk.cwiseProduct(Mix(Rgb::Ones(), rel, 0.35));
     }
     const double hf = 0.5 * fp;
     // Road surface, curb top (light), gutter (dark), then sidewalk.
@@ -969,7 +1150,19 @@ class Shader {
       const double cov = IntervalCoverage(centre, hf, 0.06, 0.18);
       c = Mix(c, line, cov * 0.85);
     }
-    const float ao = static_cast<float>(1.0 - 0.35 * std::exp(-wall / 1.2));
+    float ao = static_cast<float>(1.0 - 0.35 * std::exp(-wall / 1.2));
+    // Contact shadows: the ground under and right around cars and people gets little sky.
+    for (const ClutterObject& o : objects_.clutter) {
+      const Vec2 q = Vec2(x, y) - o.position;
+      if (q.squaredNorm() > 16.0) continue;
+      const double ch = std::cos(o.heading_rad), sh = std::sin(o.heading_rad);
+      const double lx = std::abs(ch * q.x() + sh * q.y()), ly = std::abs(-sh * q.x() + ch * q.y());
+      const double ex = std::max(0.0, lx - 0.5 * o.length_m),
+                   ey = std::max(0.0, ly - 0.5 * o.width_m);
+      const double outside = std::hypot(ex, ey);
+      ao *= static_cast<float>(1.0 - (o.kind == ClutterKind::kCar ? 0.6 : 0.4) *
+                                         std::exp(-outside / 0.25));
+    }
     return Lit(c, Vec3::UnitZ(), ao) * (0.85f + 0.15f * ao);
   }
 
@@ -985,16 +1178,6 @@ class Shader {
     const double hz = 0.5 * pix / std::max(0.2, std::sqrt(1 - dn.z() * dn.z()));
     const double along = w.perimeter_offset_m + s;
     const float ao = static_cast<float>(1.0 - 0.25 * std::exp(-(z - w.z0) / 0.6));
-    if (st.photo >= 0) {
-      const TexturePatch& p = tex_->facades[st.photo];
-      const Rgb t = FromCv(SamplePatch(p, along / st.photo_m_per_px, (w.z1 - z) / st.photo_m_per_px,
-                                       2 * std::max(hu, hz) / st.photo_m_per_px));
-      // The photo carries its own lighting; add only the relative effect of the wall's
-      // orientation to the sun so the sides of a building still differ.
-      const float rel = (l_.ambient + l_.sun_strength * static_cast<float>(std::max(0.0, n.dot(l_.sun)))) /
-                        (l_.ambient + 0.4f * l_.sun_strength);
-      return t.cwiseProduct(st.photo_tint) * (rel * ao * 1.1f);
-    }
     const uint32_t wseed = Hash(st.seed, f.id);
     // Base material.
     Rgb c = st.wall;
@@ -1005,8 +1188,9 @@ class Shader {
         const double cu = PulseCoverage(along + off, hu, 0.0, 0.23, 0.215, -1);
         const double cv = PulseCoverage(z, hz, 0.0, 0.075, 0.063, -1);
         const int bi = static_cast<int>(std::floor((along + off) / 0.23));
-        const float var = (Unit(Hash(st.seed, static_cast<uint32_t>(bi), static_cast<uint32_t>(row))) - 0.5f) *
-                          0.22f * static_cast<float>(std::clamp(1.0 - hu / 0.1, 0.0, 1.0));
+        const float var =
+            (Unit(Hash(st.seed, static_cast<uint32_t>(bi), static_cast<uint32_t>(row))) - 0.5f) *
+            0.22f * static_cast<float>(std::clamp(1.0 - hu / 0.1, 0.0, 1.0));
         c = Mix(st.mortar, st.wall * (1.0f + var), cu * cv);
         break;
       }
@@ -1018,6 +1202,17 @@ class Shader {
       }
       default:
         break;
+    }
+    if (st.photo_wall >= 0) {
+      // Real wall material, lit by our sun: normalise the photo's own brightness away.
+      const TexturePatch& p = tex_->walls[st.photo_wall];
+      const Rgb t =
+          FromCv(SamplePatch(p, along / st.photo_wall_m_per_px, (w.z1 - z) / st.photo_wall_m_per_px,
+                             2 * std::max(hu, hz) / st.photo_wall_m_per_px));
+      // Detail only, at reduced contrast: mirrored tiles of a 1-2 m patch would otherwise show
+      // their symmetry up close. The colour is the patch's mean (set in MakeStyle).
+      const Rgb rel = t.cwiseQuotient(FromCv(p.mean).cwiseMax(Rgb::Constant(0.03f)));
+      c = st.wall.cwiseProduct(Mix(Rgb::Ones(), rel, 0.55)) * 1.1f;
     }
     const float stain = Fbm2(along * 0.25, z * 0.25, 3, st.seed + 1);
     const float grain = Fbm2(along * 6, z * 6, 3, st.seed + 2, 2 * std::max(hu, hz) * 6);
@@ -1032,11 +1227,13 @@ class Shader {
     }
     const double cornice = IntervalCoverage(z, hz, w.z1 - st.cornice_m, w.z1 + 1);
     c = Mix(c, st.trim * 0.95f, cornice);
-    c = Mix(c, st.trim * 0.45f, IntervalCoverage(z, hz, w.z1 - st.cornice_m - 0.12, w.z1 - st.cornice_m) * 0.8);
+    c = Mix(c, st.trim * 0.45f,
+            IntervalCoverage(z, hz, w.z1 - st.cornice_m - 0.12, w.z1 - st.cornice_m) * 0.8);
 
     // Openings: window grid or shop fronts; frames first, then glass.
     double glass_cov = 0, frame_cov = 0;
     int wi = 0, wj = 0;
+    double glass_u = 0.5;  // horizontal position inside the opening, 0 left .. 1 right
     bool shop_zone = false;
     double glass_v = 0.5;  // vertical position inside the opening, 0 top .. 1 bottom
     if (lay.ground_floor && z < st.ground_m + hz) {
@@ -1052,9 +1249,12 @@ class Shader {
         frame_cov = std::max(0.0, fu * fz - glass_cov);
         wi = PulseIndex(s, 0.0, unit, units);
         glass_v = (st.ground_m - 1.0 - z) / std::max(0.5, st.ground_m - 1.35);
+        glass_u = (s - wi * unit - 0.35) / std::max(0.3, unit - 0.7);
         // Sign band above the shop window.
-        const Rgb sign = Rgb(Unit(Hash(wseed, wi, 1)), Unit(Hash(wseed, wi, 2)),
-                             Unit(Hash(wseed, wi, 3))) * 0.8f + Rgb::Constant(0.1f);
+        const Rgb sign =
+            Rgb(Unit(Hash(wseed, wi, 1)), Unit(Hash(wseed, wi, 2)), Unit(Hash(wseed, wi, 3))) *
+                0.8f +
+            Rgb::Constant(0.1f);
         const double band = PulseCoverage(s, hu, 0.2, unit, unit - 0.4, units) *
                             IntervalCoverage(z, hz, st.ground_m - 0.8, st.ground_m - 0.2);
         c = Mix(c, sign, band);
@@ -1063,17 +1263,21 @@ class Shader {
         const double top = std::min(st.ground_m - 0.5, 1.0 + st.win_h);
         glass_cov = PulseCoverage(s, hu, lay.col_start, st.spacing, st.win_w, lay.cols) *
                     IntervalCoverage(z, hz, 1.0, top);
-        frame_cov = std::max(0.0, PulseCoverage(s, hu, lay.col_start - st.frame_m, st.spacing,
-                                                st.win_w + 2 * st.frame_m, lay.cols) *
-                                          IntervalCoverage(z, hz, 1.0 - st.frame_m, top + st.frame_m) -
-                                      glass_cov);
+        frame_cov =
+            std::max(0.0, PulseCoverage(s, hu, lay.col_start - st.frame_m, st.spacing,
+                                        st.win_w + 2 * st.frame_m, lay.cols) *
+                                  IntervalCoverage(z, hz, 1.0 - st.frame_m, top + st.frame_m) -
+                              glass_cov);
         wi = PulseIndex(s, lay.col_start, st.spacing, lay.cols);
         wj = -1;
         glass_v = (top - z) / std::max(0.5, top - 1.0);
+        glass_u = (s - lay.col_start - wi * st.spacing) / st.win_w;
         // A door in one bay, where a window would have been.
-        const int door = static_cast<int>(Hash(wseed, 7) % static_cast<uint32_t>(std::max(1, lay.cols)));
-        const double du = IntervalCoverage(s, hu, lay.col_start + door * st.spacing,
-                                           lay.col_start + door * st.spacing + std::max(1.1, st.win_w));
+        const int door =
+            static_cast<int>(Hash(wseed, 7) % static_cast<uint32_t>(std::max(1, lay.cols)));
+        const double du =
+            IntervalCoverage(s, hu, lay.col_start + door * st.spacing,
+                             lay.col_start + door * st.spacing + std::max(1.1, st.win_w));
         const double dz = IntervalCoverage(z, hz, 0.0, std::min(2.4, st.ground_m - 0.4));
         if (lay.cols > 0) {
           c = Mix(c, Rgb(0.25f, 0.17f, 0.12f), du * dz);
@@ -1092,12 +1296,14 @@ class Shader {
       frame_cov = std::max(0.0, fu * fz - glass_cov);
       // Sills cast a soft shadow line under each window.
       const double sill = PulseCoverage(z, hz, lay.base + st.sill - st.frame_m - 0.12, st.storey_m,
-                                        0.12, lay.rows) * fu;
+                                        0.12, lay.rows) *
+                          fu;
       c = Mix(c, c * 0.7f, sill);
       wi = PulseIndex(s, lay.col_start, st.spacing, lay.cols);
       wj = PulseIndex(z, lay.base + st.sill, st.storey_m, lay.rows);
       const double zin = z - (lay.base + st.sill + wj * st.storey_m);
       glass_v = 1.0 - zin / st.win_h;
+      glass_u = (s - lay.col_start - wi * st.spacing) / st.win_w;
     }
     if (glass_cov > 0 || frame_cov > 0) {
       const uint32_t h = Hash(wseed, static_cast<uint32_t>(wi), static_cast<uint32_t>(wj + 1000));
@@ -1115,7 +1321,16 @@ class Shader {
       if (!shop_zone && Unit(Hash(h, 3)) < 0.35 && glass_v < 0.35 + 0.4 * Unit(Hash(h, 4))) {
         glass = Mix(glass, Rgb(0.75f, 0.72f, 0.65f), 0.55);
       }
-      if (st.mullion && !shop_zone) {
+      if (st.photo_windows[0] >= 0) {
+        // A real window photo stretched over the opening (the label stays the layout's).
+        const TexturePatch& p = tex_->windows[st.photo_windows[(h >> 3) & 1]];
+        const double px = std::clamp(glass_u, 0.0, 1.0) * (p.levels[0].cols - 1);
+        const double py = std::clamp(glass_v, 0.0, 1.0) * (p.levels[0].rows - 1);
+        const double fp =
+            2 * std::max(hu / st.win_w * p.levels[0].cols, hz / st.win_h * p.levels[0].rows);
+        glass =
+            Mix(glass, FromCv(SamplePatch(p, px, py, fp)).cwiseProduct(st.photo_tint) * 1.1f, 0.85);
+      } else if (st.mullion && !shop_zone) {
         const double mid = lay.col_start + wi * st.spacing + 0.5 * st.win_w;
         const double m = IntervalCoverage(s, hu, mid - 0.03, mid + 0.03);
         glass = Mix(glass, st.frame, m * glass_cov);
@@ -1138,7 +1353,7 @@ class Shader {
   Rgb Crown(const Fragment& f) const {
     const TreeObject& t = TreeAt(f.id);
     const float hue = Unit(Hash(t.seed, 5));
-    Rgb c = Mix(Rgb(0.2f, 0.32f, 0.1f), Rgb(0.33f, 0.42f, 0.16f), hue);
+    Rgb c = Mix(Rgb(0.24f, 0.37f, 0.11f), Rgb(0.4f, 0.5f, 0.2f), hue);
     if (tex_ != nullptr && !tex_->vegetation.empty()) {
       const TexturePatch& p = tex_->vegetation[Hash(t.seed, 6) % tex_->vegetation.size()];
       const double az = std::atan2(f.ny, f.nx);
@@ -1146,7 +1361,7 @@ class Shader {
       const double py = (1.0 - f.v) * 0.5 * p.levels[0].rows;
       c = Mix(c, FromCv(SamplePatch(p, px, py, 1.0)), 0.7);
     }
-    const float leaf = 0.6f + 0.9f * (f.u - 0.35f);
+    const float leaf = 0.7f + 1.1f * (f.u - 0.4f);
     // Self-shadowing: the underside and the far side of the crown are darker.
     const float under = 0.6f + 0.4f * std::clamp(0.5f + 0.5f * f.v, 0.0f, 1.0f);
     return Lit(c * leaf, Vec3(f.nx, f.ny, f.nz), under);
@@ -1171,10 +1386,10 @@ class Shader {
 
   Rgb Car(const Fragment& f, const Vec3& d) const {
     const ClutterObject& o = objects_.clutter[f.id];
-    static const std::array<Rgb, 8> kPaint = {
-        Rgb(0.85f, 0.85f, 0.85f), Rgb(0.08f, 0.08f, 0.09f), Rgb(0.55f, 0.56f, 0.58f),
-        Rgb(0.6f, 0.1f, 0.1f),    Rgb(0.12f, 0.2f, 0.45f),  Rgb(0.3f, 0.31f, 0.33f),
-        Rgb(0.85f, 0.7f, 0.15f),  Rgb(0.75f, 0.75f, 0.72f)};
+    static const std::array<Rgb, 8> kPaint = {Rgb(0.85f, 0.85f, 0.85f), Rgb(0.08f, 0.08f, 0.09f),
+                                              Rgb(0.55f, 0.56f, 0.58f), Rgb(0.6f, 0.1f, 0.1f),
+                                              Rgb(0.12f, 0.2f, 0.45f),  Rgb(0.3f, 0.31f, 0.33f),
+                                              Rgb(0.85f, 0.7f, 0.15f),  Rgb(0.75f, 0.75f, 0.72f)};
     const Vec3 n(f.nx, f.ny, f.nz);
     Rgb c = kPaint[o.seed % kPaint.size()];
     if (f.part == 2) {
@@ -1204,7 +1419,9 @@ class Shader {
   const TextureLibrary* tex_;
   const PinholeCamera& cam_;
   const RayFrame& rays_;
-  const GroundRaster* ground_;
+  const GroundFields* ground_;
+  const ShadowMap* shadow_;
+  float sun_visible_ = 1.0f;  // of the fragment being shaded
   std::vector<FacadeStyle> styles_;
   std::vector<bool> style_ready_;
   double photo_probability_ = 0.75;
@@ -1259,8 +1476,11 @@ cv::Mat Photometric(const cv::Mat& rgb_display, const PhotometricOptions& o, Rng
     const int len = 2 + static_cast<int>(rng.Uniform(0, 3));
     const double angle = rng.Uniform(0, std::numbers::pi);
     cv::Mat k = cv::Mat::zeros(2 * len + 1, 2 * len + 1, CV_32F);
-    cv::line(k, cv::Point(len - static_cast<int>(len * std::cos(angle)), len - static_cast<int>(len * std::sin(angle))),
-             cv::Point(len + static_cast<int>(len * std::cos(angle)), len + static_cast<int>(len * std::sin(angle))),
+    cv::line(k,
+             cv::Point(len - static_cast<int>(len * std::cos(angle)),
+                       len - static_cast<int>(len * std::sin(angle))),
+             cv::Point(len + static_cast<int>(len * std::cos(angle)),
+                       len + static_cast<int>(len * std::sin(angle))),
              cv::Scalar(1.0), 1);
     k /= cv::sum(k)[0];
     cv::filter2D(lin, lin, -1, k);
@@ -1300,7 +1520,8 @@ cv::Mat Photometric(const cv::Mat& rgb_display, const PhotometricOptions& o, Rng
     }
   }
   *jpeg_quality = o.jpeg_quality_min +
-                  static_cast<int>(rng.Next() % static_cast<uint64_t>(o.jpeg_quality_max - o.jpeg_quality_min + 1));
+                  static_cast<int>(rng.Next() % static_cast<uint64_t>(o.jpeg_quality_max -
+                                                                      o.jpeg_quality_min + 1));
   return out;
 }
 
@@ -1316,10 +1537,12 @@ bool PhotometricOptions::IsValid(std::string* error) const {
   if (!(vignetting_min >= 0 && vignetting_max >= vignetting_min && vignetting_max < 1)) {
     return fail("bad vignetting range");
   }
-  if (!(blur_sigma_min_px > 0 && blur_sigma_max_px >= blur_sigma_min_px && blur_sigma_max_px < 10)) {
+  if (!(blur_sigma_min_px > 0 && blur_sigma_max_px >= blur_sigma_min_px &&
+        blur_sigma_max_px < 10)) {
     return fail("bad blur range (sigma must be > 0)");
   }
-  if (!(motion_blur_probability >= 0 && motion_blur_probability <= 1)) return fail("bad motion blur");
+  if (!(motion_blur_probability >= 0 && motion_blur_probability <= 1))
+    return fail("bad motion blur");
   if (!(read_noise >= 0 && shot_noise >= 0 && read_noise < 0.5 && shot_noise < 0.5)) {
     return fail("bad noise levels");
   }
@@ -1378,10 +1601,14 @@ StatusOr<RenderedScene> RenderScene(const SceneGeometry& geometry, const SceneOb
   out.depth.create(camera.height, camera.width, CV_32FC1);
   Rng rng(seed);
   const Lighting light = SampleLighting(rng, textures);
-  std::optional<GroundRaster> ground;
-  if (options.shade) ground.emplace(geometry, pose.cam_in_world.head<2>(), 130.0, 0.25);
+  std::optional<GroundFields> ground;
+  if (options.shade) ground.emplace(geometry, pose.cam_in_world.head<2>(), 200.0);
+  std::optional<ShadowMap> shadow;
+  if (options.shade && light.sun_strength > 0.2f) {
+    shadow.emplace(geometry, light.sun, pose.cam_in_world.head<2>(), 160.0, 0.15);
+  }
   Shader shader(geometry, all, light, textures, options, camera, pass.rays(),
-                ground ? &*ground : nullptr);
+                ground ? &*ground : nullptr, shadow ? &*shadow : nullptr);
   cv::Mat display;
   if (options.shade) display.create(camera.height, camera.width, CV_32FC3);
   for (int y = 0; y < camera.height; ++y) {
@@ -1448,7 +1675,8 @@ Status DrawModelOutline(const SceneGeometry& geometry, const CameraPose& pose,
       const Vec3 x = a + t * (b - a);
       const auto px = camera.Project(x, near * 0.5);
       if (!px || !camera.InImage(*px)) continue;
-      const int u = static_cast<int>(std::lround(px->x())), v = static_cast<int>(std::lround(px->y()));
+      const int u = static_cast<int>(std::lround(px->x())),
+                v = static_cast<int>(std::lround(px->y()));
       if (u < 0 || v < 0 || u >= camera.width || v >= camera.height) continue;
       const float occluder = min_depth.at<float>(v, u);
       if (x.z() > occluder * 1.05 + 0.3) continue;

@@ -9,9 +9,8 @@
 // visible surface of each pixel is shaded), then a photometric stage adds what a phone camera
 // does to an image: exposure, white balance, vignetting, optical blur, sensor noise.
 
-#include <opencv2/core.hpp>
-
 #include <cstdint>
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
 
@@ -61,8 +60,8 @@ struct PhotometricOptions {
 struct RenderOptions {
   double max_distance_m = 700.0;  // walls farther away are not drawn (haze hides them)
   double near_m = 0.05;
-  bool shade = true;          // false: geometry and labels only (camera sampling, overlays)
-  bool draw_objects = true;   // trees and clutter (map trees and scene objects)
+  bool shade = true;         // false: geometry and labels only (camera sampling, overlays)
+  bool draw_objects = true;  // trees and clutter (map trees and scene objects)
   // Probability that a building uses a photo texture when a TextureLibrary is given.
   double photo_facade_probability = 0.75;
   PhotometricOptions photometric;
@@ -70,9 +69,9 @@ struct RenderOptions {
 };
 
 struct RenderedScene {
-  cv::Mat photo;  // CV_8UC3, BGR (empty when !shade)
-  cv::Mat label;  // CV_8UC1, SceneClass per pixel
-  cv::Mat depth;  // CV_32FC1, camera z of the visible surface in metres, +inf for sky
+  cv::Mat photo;          // CV_8UC3, BGR (empty when !shade)
+  cv::Mat label;          // CV_8UC1, SceneClass per pixel
+  cv::Mat depth;          // CV_32FC1, camera z of the visible surface in metres, +inf for sky
   int jpeg_quality = 90;  // drawn from the photometric options, for the writer
 };
 

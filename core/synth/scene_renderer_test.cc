@@ -2,12 +2,11 @@
 
 #include <gtest/gtest.h>
 
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
-
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "core/geo/rotation.h"
 #include "core/synth/camera_sampler.h"
@@ -78,10 +77,9 @@ cv::Mat ProjectedModelMask(const SceneGeometry& g, const CameraPose& pose,
   cv::Mat mask(cam.height, cam.width, CV_8UC1, cv::Scalar(0));
   const double near = 0.05;
   for (const SceneWall& w : g.walls()) {
-    std::vector<Vec3> quad = {pose.CamFromWorld({w.a.x(), w.a.y(), w.z0}),
-                              pose.CamFromWorld({w.b.x(), w.b.y(), w.z0}),
-                              pose.CamFromWorld({w.b.x(), w.b.y(), w.z1}),
-                              pose.CamFromWorld({w.a.x(), w.a.y(), w.z1})};
+    std::vector<Vec3> quad = {
+        pose.CamFromWorld({w.a.x(), w.a.y(), w.z0}), pose.CamFromWorld({w.b.x(), w.b.y(), w.z0}),
+        pose.CamFromWorld({w.b.x(), w.b.y(), w.z1}), pose.CamFromWorld({w.a.x(), w.a.y(), w.z1})};
     std::vector<Vec2> pts;
     for (size_t i = 0; i < quad.size(); ++i) {
       const Vec3& p = quad[i];
@@ -130,7 +128,8 @@ struct MaskComparison {
 // around the model's outline (pixel-centre vs polygon-fill rounding).
 MaskComparison CompareWithModel(const cv::Mat& label, const cv::Mat& model, int band_px) {
   cv::Mat facade = (label == kClassFacade) | (label == kClassWindow);
-  cv::Mat kernel = cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * band_px + 1, 2 * band_px + 1));
+  cv::Mat kernel =
+      cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * band_px + 1, 2 * band_px + 1));
   cv::Mat grown, shrunk;
   cv::dilate(model, grown, kernel);
   cv::erode(model, shrunk, kernel);
@@ -158,8 +157,9 @@ RenderOptions NoObjects() {
 TEST(SceneRendererTest, LabelMatchesIndependentlyProjectedModel) {
   const SceneGeometry g = SmallGeometry();
   const PinholeCamera cam = PinholeCamera::FromHorizontalFov(1024, 768, 62);
-  for (const CameraPose& pose : {PoseAt({-10, 1, 1.6}, 10, 6, 2), PoseAt({-10, 1, 1.6}, 150, 12, -3),
-                                 PoseAt({20, -3, 1.6}, 75, 3, 1), PoseAt({-50, 2, 1.6}, 95, 0, 0)}) {
+  for (const CameraPose& pose :
+       {PoseAt({-10, 1, 1.6}, 10, 6, 2), PoseAt({-10, 1, 1.6}, 150, 12, -3),
+        PoseAt({20, -3, 1.6}, 75, 3, 1), PoseAt({-50, 2, 1.6}, 95, 0, 0)}) {
     const StatusOr<RenderedScene> r = RenderScene(g, {}, pose, cam, NoObjects(), nullptr, 7);
     ASSERT_TRUE(r.ok()) << r.status().ToString();
     ASSERT_EQ(r->label.size(), cv::Size(1024, 768));
@@ -168,8 +168,8 @@ TEST(SceneRendererTest, LabelMatchesIndependentlyProjectedModel) {
     const MaskComparison c = CompareWithModel(r->label, model, 1);
     EXPECT_GT(c.model_pixels, 1024 * 768 / 10);
     EXPECT_EQ(c.disagree_outside_band, 0)
-        << "façade pixels where the model does not project (or vice versa); model " << c.model_pixels
-        << " label " << c.facade_pixels;
+        << "façade pixels where the model does not project (or vice versa); model "
+        << c.model_pixels << " label " << c.facade_pixels;
     EXPECT_GT(cv::countNonZero(r->label == kClassWindow), 1000) << "windows are labelled";
   }
 }
@@ -229,9 +229,12 @@ TEST(SceneRendererTest, DeterministicForASeed) {
   EXPECT_EQ(v1->sensor_position, v2->sensor_position);
   EXPECT_EQ(v1->objects.trees.size(), v2->objects.trees.size());
   EXPECT_EQ(v1->objects.clutter.size(), v2->objects.clutter.size());
-  const StatusOr<RenderedScene> a = RenderScene(g, v1->objects, v1->truth, v1->camera, {}, nullptr, 9);
-  const StatusOr<RenderedScene> b = RenderScene(g, v2->objects, v2->truth, v2->camera, {}, nullptr, 9);
-  const StatusOr<RenderedScene> c = RenderScene(g, v1->objects, v1->truth, v1->camera, {}, nullptr, 10);
+  const StatusOr<RenderedScene> a =
+      RenderScene(g, v1->objects, v1->truth, v1->camera, {}, nullptr, 9);
+  const StatusOr<RenderedScene> b =
+      RenderScene(g, v2->objects, v2->truth, v2->camera, {}, nullptr, 9);
+  const StatusOr<RenderedScene> c =
+      RenderScene(g, v1->objects, v1->truth, v1->camera, {}, nullptr, 10);
   ASSERT_TRUE(a.ok() && b.ok() && c.ok());
   EXPECT_EQ(cv::norm(a->photo, b->photo, cv::NORM_INF), 0.0);
   EXPECT_EQ(cv::norm(a->label, b->label, cv::NORM_INF), 0.0);
@@ -260,7 +263,8 @@ TEST(CameraSamplerTest, CamerasStandOnStreetsClearOfBuildingsWithPhoneIntrinsics
     // Independent check over every building's rings, not the geometry's grid.
     for (const ExtrudedBuilding& b : g.model().buildings) {
       if (c.z() >= b.min_height_m && c.z() <= b.height_m) {
-        EXPECT_FALSE(PointInRings(b.rings, c.head<2>())) << "camera inside a building at " << c.transpose();
+        EXPECT_FALSE(PointInRings(b.rings, c.head<2>()))
+            << "camera inside a building at " << c.transpose();
       }
     }
     for (const SceneWall& w : g.walls()) {
@@ -277,12 +281,14 @@ TEST(CameraSamplerTest, CamerasStandOnStreetsClearOfBuildingsWithPhoneIntrinsics
     EXPECT_NEAR(WrapDeg180(back.heading_deg - v->truth_hpr.heading_deg), 0, 1e-9);
     EXPECT_LE(v->sensor_position_error_m, noise.position_error_max_m);
     EXPECT_NEAR((v->sensor_position - c).norm(), v->sensor_position_error_m, 1e-9);
-    EXPECT_LE(std::abs(WrapDeg180(v->sensor_hpr.heading_deg - v->truth_hpr.heading_deg)), 30 + 1e-9);
+    EXPECT_LE(std::abs(WrapDeg180(v->sensor_hpr.heading_deg - v->truth_hpr.heading_deg)),
+              30 + 1e-9);
     portrait += v->camera.height > v->camera.width;
     for (const TreeObject& t : v->objects.trees) {
       EXPECT_FALSE(g.InsideBuilding(t.position, 0.5));
     }
-    for (const ClutterObject& o : v->objects.clutter) EXPECT_FALSE(g.InsideBuilding(o.position, 0.5));
+    for (const ClutterObject& o : v->objects.clutter)
+      EXPECT_FALSE(g.InsideBuilding(o.position, 0.5));
     error_sum += v->sensor_position_error_m;
     ++n;
   }
@@ -314,10 +320,11 @@ TEST(SceneRendererTest, RejectsBadInput) {
             StatusCode::kInvalidArgument);
   RenderOptions o;
   o.photometric.blur_sigma_min_px = 0;
-  EXPECT_EQ(RenderScene(g, {}, CameraPose{}, PinholeCamera::FromHorizontalFov(64, 48, 60), o, nullptr, 1)
-                .status()
-                .code(),
-            StatusCode::kInvalidArgument);
+  EXPECT_EQ(
+      RenderScene(g, {}, CameraPose{}, PinholeCamera::FromHorizontalFov(64, 48, 60), o, nullptr, 1)
+          .status()
+          .code(),
+      StatusCode::kInvalidArgument);
   EXPECT_FALSE(SceneGeometry::Build(SceneModel{}).ok());
 }
 
@@ -375,16 +382,17 @@ TEST(SceneRendererTest, OverlayDrawsOnTheModelOutline) {
 }
 
 TEST(TextureLibraryTest, CutsPatchesFromTheListedSplitOnly) {
-  const std::filesystem::path dir = std::filesystem::temp_directory_path() / "citypose_synth_lmf_test";
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / "citypose_synth_lmf_test";
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir / "images");
   std::filesystem::create_directories(dir / "labels");
   // One photo: top third sky, middle façade with a window, bottom road. BGR label colours.
   cv::Mat image(384, 512, CV_8UC3, cv::Scalar(90, 120, 150));
-  cv::Mat label(384, 512, CV_8UC3, cv::Scalar(0, 0, 128));  // building (R=128)
-  label(cv::Rect(0, 0, 512, 128)).setTo(cv::Scalar(128, 128, 0));   // sky (0:128:128)
-  label(cv::Rect(0, 300, 512, 84)).setTo(cv::Scalar(0, 64, 128));    // road (128:64:0)
-  label(cv::Rect(200, 180, 40, 60)).setTo(cv::Scalar(128, 0, 0));    // window (0:0:128)
+  cv::Mat label(384, 512, CV_8UC3, cv::Scalar(0, 0, 128));         // building (R=128)
+  label(cv::Rect(0, 0, 512, 128)).setTo(cv::Scalar(128, 128, 0));  // sky (0:128:128)
+  label(cv::Rect(0, 300, 512, 84)).setTo(cv::Scalar(0, 64, 128));  // road (128:64:0)
+  label(cv::Rect(200, 180, 40, 60)).setTo(cv::Scalar(128, 0, 0));  // window (0:0:128)
   image(cv::Rect(0, 0, 512, 128)).setTo(cv::Scalar(230, 200, 160));
   ASSERT_TRUE(cv::imwrite((dir / "images" / "a.jpg").string(), image));
   ASSERT_TRUE(cv::imwrite((dir / "labels" / "a.png").string(), label));
@@ -395,12 +403,15 @@ TEST(TextureLibraryTest, CutsPatchesFromTheListedSplitOnly) {
   const StatusOr<TextureLibrary> lib = LoadLabelMeFacadeTextures(dir.string());
   ASSERT_TRUE(lib.ok()) << lib.status().ToString();
   EXPECT_EQ(lib->images_read, 1) << "only train.txt is read";
-  ASSERT_FALSE(lib->facades.empty());
+  ASSERT_FALSE(lib->walls.empty());
+  ASSERT_EQ(lib->windows.size(), 1u) << "the one window, cut on its own";
+  EXPECT_EQ(lib->windows[0].levels[0].cols, 40);
+  EXPECT_EQ(lib->windows[0].levels[0].rows, 60);
   EXPECT_FALSE(lib->grounds.empty());
   EXPECT_FALSE(lib->skies.empty());
   EXPECT_EQ(lib->sky_colours.size(), 1u);
-  EXPECT_GT(cv::countNonZero(lib->facades[0].label == kClassWindow), 1000);
-  EXPECT_EQ(LoadLabelMeFacadeTextures((dir / "missing").string()).status().code(), StatusCode::kNotFound);
+  EXPECT_EQ(LoadLabelMeFacadeTextures((dir / "missing").string()).status().code(),
+            StatusCode::kNotFound);
   // A textured render still labels its façades exactly where the model projects.
   const SceneGeometry g = SmallGeometry();
   const PinholeCamera cam = PinholeCamera::FromHorizontalFov(640, 480, 60);
@@ -409,12 +420,29 @@ TEST(TextureLibraryTest, CutsPatchesFromTheListedSplitOnly) {
   o.photo_facade_probability = 1.0;
   const StatusOr<RenderedScene> r = RenderScene(g, {}, pose, cam, o, &*lib, 5);
   ASSERT_TRUE(r.ok());
-  EXPECT_EQ(CompareWithModel(r->label, ProjectedModelMask(g, pose, cam), 1).disagree_outside_band, 0);
+  EXPECT_EQ(CompareWithModel(r->label, ProjectedModelMask(g, pose, cam), 1).disagree_outside_band,
+            0);
   std::filesystem::remove_all(dir);
 }
 
+TEST(OsmSceneLoaderTest, DemoCityHasBuildingsStreetsAndTrees) {
+  const StatusOr<OsmScene> scene =
+      LoadOsmScene(std::string(CITYPOSE_SOURCE_DIR) + "/data/demo-city.osm");
+  ASSERT_TRUE(scene.ok()) << scene.status().ToString();
+  EXPECT_GT(scene->model.buildings.size(), 100u);
+  EXPECT_GT(scene->highways_read, 5);
+  EXPECT_GT(scene->trees_read, 5);
+  // Towers are modelled as parts on a podium: their outlines are not extruded twice.
+  EXPECT_GT(scene->import_report.outlines_with_parts, 0);
+  EXPECT_EQ(scene->model.buildings.size(),
+            static_cast<size_t>(scene->import_report.imported_buildings -
+                                scene->import_report.outlines_with_parts));
+  EXPECT_EQ(LoadOsmScene("/nonexistent.osm").status().code(), StatusCode::kNotFound);
+}
+
 TEST(RealMapTest, LowerEastSideScenesLineUpWithTheModel) {
-  const std::string path = std::string(CITYPOSE_SHARED_DATA_DIR) + "/osm/nyc-lower-east-side.osm.pbf";
+  const std::string path =
+      std::string(CITYPOSE_SHARED_DATA_DIR) + "/osm/nyc-lower-east-side.osm.pbf";
   if (!std::filesystem::exists(path)) {
     GTEST_SKIP() << "real map not present (" << path << "): skipping the real-data check";
   }
@@ -439,7 +467,8 @@ TEST(RealMapTest, LowerEastSideScenesLineUpWithTheModel) {
     // Low roofs (< 1.6 m) would show as roof, not façade; real maps have none this low here.
     cv::Mat label = r->label.clone();
     label.setTo(kClassFacade, label == kClassRoof);
-    const MaskComparison c = CompareWithModel(label, ProjectedModelMask(*g, v->truth, v->camera), 1);
+    const MaskComparison c =
+        CompareWithModel(label, ProjectedModelMask(*g, v->truth, v->camera), 1);
     EXPECT_EQ(c.disagree_outside_band, 0) << "seed " << seed;
     EXPECT_GT(c.model_pixels, 640 * 480 / 4);
   }

@@ -1,12 +1,11 @@
 #include "core/synth/texture_library.h"
 
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
-
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 namespace citypose {
 namespace {
@@ -61,7 +60,21 @@ cv::Rect LargestPureRect(const cv::Mat& good, int grid, double purity, int min_s
   return best;
 }
 
-TexturePatch MakePatch(const cv::Mat& bgr, const cv::Rect& r, const cv::Mat& label) {
+// Low large-scale structure: the grey image blurred at a few pixels varies little, and the
+// colour is not dominated by green (ivy is labelled building in LabelMeFacade).
+bool Homogeneous(const cv::Mat& bgr) {
+  cv::Mat grey, blurred;
+  cv::cvtColor(bgr, grey, cv::COLOR_BGR2GRAY);
+  grey.convertTo(grey, CV_32F, 1.0 / 255.0);
+  cv::GaussianBlur(grey, blurred, cv::Size(0, 0), 5.0);
+  cv::Scalar mean, sd;
+  cv::meanStdDev(blurred, mean, sd);
+  const cv::Scalar colour = cv::mean(bgr);
+  const bool greenish = colour[1] > 1.08 * colour[2] && colour[1] > 1.08 * colour[0];
+  return mean[0] > 0.08 && sd[0] / mean[0] < 0.12 && !greenish;
+}
+
+TexturePatch MakePatch(const cv::Mat& bgr, const cv::Rect& r) {
   TexturePatch p;
   cv::Mat rgb;
   cv::cvtColor(bgr(r), rgb, cv::COLOR_BGR2RGB);
@@ -75,7 +88,6 @@ TexturePatch MakePatch(const cv::Mat& bgr, const cv::Rect& r, const cv::Mat& lab
   }
   const cv::Scalar m = cv::mean(f);
   p.mean = cv::Vec3f(static_cast<float>(m[0]), static_cast<float>(m[1]), static_cast<float>(m[2]));
-  if (!label.empty()) p.label = label(r).clone();
   return p;
 }
 
@@ -99,11 +111,12 @@ bool TextureLibraryOptions::IsValid(std::string* error) const {
   if (list_file.empty()) return fail("list_file is empty");
   if (grid_px < 4 || grid_px > 128) return fail("grid_px must be in [4, 128]");
   if (!(purity > 0.5 && purity <= 1.0)) return fail("purity must be in (0.5, 1]");
-  if (min_facade_side_px < grid_px || min_ground_side_px < grid_px ||
+  if (min_wall_side_px < grid_px || min_ground_side_px < grid_px ||
       min_vegetation_side_px < grid_px || min_sky_side_px < grid_px) {
     return fail("minimum patch sides must be >= grid_px");
   }
   if (max_images < 1) return fail("max_images must be >= 1");
+  if (min_window_side_px < 4 || max_windows_per_image < 0) return fail("bad window cut options");
   return true;
 }
 
@@ -119,7 +132,8 @@ StatusOr<TextureLibrary> LoadLabelMeFacadeTextures(const std::string& dir,
   while (std::getline(list, stem) && lib.images_read < options.max_images) {
     while (!stem.empty() && (stem.back() == '\r' || stem.back() == ' ')) stem.pop_back();
     if (stem.empty()) continue;
-    const cv::Mat image = cv::imread((root / "images" / (stem + ".jpg")).string(), cv::IMREAD_COLOR);
+    const cv::Mat image =
+        cv::imread((root / "images" / (stem + ".jpg")).string(), cv::IMREAD_COLOR);
     const cv::Mat colour_label =
         cv::imread((root / "labels" / (stem + ".png")).string(), cv::IMREAD_COLOR);
     if (image.empty() || colour_label.empty() || image.size() != colour_label.size()) continue;
@@ -142,31 +156,49 @@ StatusOr<TextureLibrary> LoadLabelMeFacadeTextures(const std::string& dir,
       }
       return m;
     };
-    // Façade: building + window + door (the README's mapping); label keeps windows apart.
-    cv::Mat facade = mask_of({kBuilding, kWindow, kDoor});
-    cv::Mat facade_label(classes.size(), CV_8UC1);
-    for (int y = 0; y < classes.rows; ++y) {
-      for (int x = 0; x < classes.cols; ++x) {
-        facade_label.at<uint8_t>(y, x) = classes.at<uint8_t>(y, x) == kWindow ? 6 : 1;
+    // Wall material: building pixels only (no window, no door), up to two patches a photo.
+    cv::Mat wall = mask_of({kBuilding});
+    for (int k = 0; k < 3; ++k) {
+      const cv::Rect r =
+          LargestPureRect(wall, options.grid_px, options.purity, options.min_wall_side_px);
+      if (r.empty()) break;
+      wall(r).setTo(0);
+      // Tiled over whole walls, only plain material works (plaster, brick, stone); ornament,
+      // ivy or signs repeated every metre read as wallpaper.
+      if (!Homogeneous(image(r))) continue;
+      lib.walls.push_back(MakePatch(image, r));
+    }
+    // Windows: connected window regions that are nearly rectangular (not merged with their
+    // neighbours, not cut by the image border).
+    {
+      cv::Mat labels, stats, centroids;
+      const int n =
+          cv::connectedComponentsWithStats(mask_of({kWindow}), labels, stats, centroids, 8);
+      int cut = 0;
+      for (int c = 1; c < n && cut < options.max_windows_per_image; ++c) {
+        const cv::Rect r(stats.at<int>(c, cv::CC_STAT_LEFT), stats.at<int>(c, cv::CC_STAT_TOP),
+                         stats.at<int>(c, cv::CC_STAT_WIDTH), stats.at<int>(c, cv::CC_STAT_HEIGHT));
+        const int area = stats.at<int>(c, cv::CC_STAT_AREA);
+        if (r.width < options.min_window_side_px || r.height < options.min_window_side_px) continue;
+        if (r.x == 0 || r.y == 0 || r.x + r.width >= image.cols || r.y + r.height >= image.rows)
+          continue;
+        const double aspect = static_cast<double>(r.width) / r.height;
+        if (aspect < 0.25 || aspect > 2.5) continue;
+        if (area < 0.88 * r.area()) continue;
+        lib.windows.push_back(MakePatch(image, r));
+        ++cut;
       }
     }
-    for (int k = 0; k < 2; ++k) {  // up to two façade patches per photo
-      const cv::Rect r =
-          LargestPureRect(facade, options.grid_px, options.purity, options.min_facade_side_px);
-      if (r.empty()) break;
-      lib.facades.push_back(MakePatch(image, r, facade_label));
-      facade(r).setTo(0);
-    }
-    const cv::Rect g = LargestPureRect(mask_of({kRoad, kPavement}), options.grid_px,
-                                       options.purity, options.min_ground_side_px);
-    if (!g.empty()) lib.grounds.push_back(MakePatch(image, g, cv::Mat()));
+    const cv::Rect g = LargestPureRect(mask_of({kRoad, kPavement}), options.grid_px, options.purity,
+                                       options.min_ground_side_px);
+    if (!g.empty()) lib.grounds.push_back(MakePatch(image, g));
     const cv::Rect v = LargestPureRect(mask_of({kVeg}), options.grid_px, options.purity,
                                        options.min_vegetation_side_px);
-    if (!v.empty()) lib.vegetation.push_back(MakePatch(image, v, cv::Mat()));
+    if (!v.empty()) lib.vegetation.push_back(MakePatch(image, v));
     const cv::Mat sky = mask_of({kSky});
     const cv::Rect s =
         LargestPureRect(sky, options.grid_px, options.purity, options.min_sky_side_px);
-    if (!s.empty()) lib.skies.push_back(MakePatch(image, s, cv::Mat()));
+    if (!s.empty()) lib.skies.push_back(MakePatch(image, s));
     // Sky colours: mean of the sky pixels above and below their median row.
     std::vector<int> rows;
     for (int y = 0; y < sky.rows; ++y) {
@@ -215,13 +247,6 @@ cv::Vec3f SamplePatch(const TexturePatch& patch, double x, double y, double foot
   const cv::Vec3f a = m.at<cv::Vec3f>(y0, x0) * (1 - fx) + m.at<cv::Vec3f>(y0, x1) * fx;
   const cv::Vec3f b = m.at<cv::Vec3f>(y1, x0) * (1 - fx) + m.at<cv::Vec3f>(y1, x1) * fx;
   return a * (1 - fy) + b * fy;
-}
-
-uint8_t SamplePatchLabel(const TexturePatch& patch, double x, double y) {
-  if (patch.label.empty()) return 1;
-  const int lx = static_cast<int>(std::lround(Mirror(x, patch.label.cols)));
-  const int ly = static_cast<int>(std::lround(Mirror(y, patch.label.rows)));
-  return patch.label.at<uint8_t>(ly, lx);
 }
 
 }  // namespace citypose
