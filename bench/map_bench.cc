@@ -364,6 +364,33 @@ int Run(const Args& args) {
       }
     }
   }
+  // Scoring one pose hypothesis: every column of a 1024-pixel-wide upright camera (fx = 880, as
+  // in DESIGN.md's example request), batched vs one CastColumn per column.
+  std::vector<double> slopes;
+  for (int u = 0; u < 1024; ++u) slopes.push_back((u - 511.5) / 880.0);
+  std::vector<double> columns_us, columns_single_us;
+  std::vector<ColumnCast> columns;
+  size_t column_mismatches = 0;
+  for (int h = 0; h < 400; ++h) {
+    const RayCase& r = rays[static_cast<size_t>(h)];
+    const FacadeIndex& index = locals[r.map].index;
+    const Eigen::Vector2d forward = r.direction;
+    const Eigen::Vector2d right(forward.y(), -forward.x());
+    const auto t0 = Clock::now();
+    index.CastColumns(r.origin, forward, right, slopes, 1.6, kMaxRay, &columns);
+    columns_us.push_back(Ns(Clock::now() - t0) * 1e-3);
+    const auto t1 = Clock::now();
+    for (size_t k = 0; k < slopes.size(); ++k) {
+      const ColumnCast single =
+          index.CastColumn(r.origin, forward + slopes[k] * right, 1.6, kMaxRay);
+      if (single.top_tan != columns[k].top_tan ||
+          single.nearest.has_value() != columns[k].nearest.has_value()) {
+        ++column_mismatches;
+      }
+    }
+    columns_single_us.push_back(Ns(Clock::now() - t1) * 1e-3);
+  }
+
   // Clock overhead, to read the per-ray figures.
   std::vector<double> clock_ns;
   for (int i = 0; i < 10000; ++i) {
@@ -416,6 +443,8 @@ int Run(const Args& args) {
   Row("ray cast FirstHit, per ray (clocked singly)", Summarize(first_ns), "ns", "< 2000 ns");
   Row("ray cast FirstHitBruteForce, per ray", Summarize(brute_ns), "ns", "");
   Row("CastColumn (nearest + top edge), per ray", Summarize(column_ns), "ns", "");
+  Row("hypothesis: CastColumns, 1024 columns", Summarize(columns_us), "us", "");
+  Row("hypothesis: 1024 x CastColumn (+ compare)", Summarize(columns_single_us), "us", "");
   Row("ENU GeographicLib LocalCartesian, per vertex", Summarize(geolib_ns), "ns", "");
   Row("ENU EnuProjector, per vertex", Summarize(fast_ns), "ns", "");
   Row("steady_clock::now() pair (overhead in rows)", Summarize(clock_ns), "ns", "");
@@ -441,11 +470,10 @@ int Run(const Args& args) {
       static_cast<double>(stats.bytes) / static_cast<double>(summary.num_buildings),
       summary.num_buildings, copies,
       static_cast<double>(stats.bytes) / static_cast<double>(copies));
-  std::printf(
-      "scorer estimate: %.0f us per hypothesis at 1024 columns (CastColumn median x 1024)\n",
-      Summarize(column_ns).median * 1024 * 1e-3);
+  std::printf("CastColumns vs CastColumn: %zu mismatching columns of %zu\n", column_mismatches,
+              columns_us.size() * slopes.size());
   if (sink == 42.4242) std::printf(" ");  // keep the loops
-  return mismatches == 0 ? 0 : 2;
+  return mismatches == 0 && column_mismatches == 0 ? 0 : 2;
 }
 
 }  // namespace

@@ -12,6 +12,7 @@ constexpr double kGridMargin = 1.0;
 // Automatic cell edge = this times sqrt(box area / façades), i.e. about one façade per cell
 // area; measured best on the Lower East Side neighbourhoods (bench/map_bench.cc).
 constexpr double kAutoCellFactor = 1.0;
+constexpr double kInfinity = std::numeric_limits<double>::infinity();
 
 }  // namespace
 
@@ -283,6 +284,168 @@ ColumnCast FacadeIndex::CastColumn(const Eigen::Vector2d& origin, const Eigen::V
     out.foot_tan = (segments_[near_id].min_height_m - c) / near_t;
   }
   return out;
+}
+
+void FacadeIndex::CastColumns(const Eigen::Vector2d& origin, const Eigen::Vector2d& forward,
+                              const Eigen::Vector2d& right, std::span<const double> slopes,
+                              double camera_height_m, double max_distance_m,
+                              std::vector<ColumnCast>* out) const {
+  out->assign(slopes.size(), ColumnCast{});
+  const size_t n = slopes.size();
+  const double det = forward.x() * right.y() - forward.y() * right.x();  // cross(f, r)
+  if (n == 0 || !origin.allFinite() || !forward.allFinite() || !right.allFinite() ||
+      !(std::abs(det) > 0.0) || !std::isfinite(camera_height_m) || std::isnan(max_distance_m) ||
+      max_distance_m < 0.0) {
+    return;
+  }
+  for (size_t k = 0; k < n; ++k) {
+    if (!std::isfinite(slopes[k]) || (k > 0 && slopes[k] < slopes[k - 1])) return;
+  }
+  const double c = camera_height_m;
+  // Per column: direction and ray-parameter limit; the nearest so far as (id, t, front).
+  std::vector<Eigen::Vector2d> dirs(n);
+  std::vector<double> t_max(n);
+  struct Near {
+    uint32_t id = kNoFacade;
+    double t = 0.0;
+    bool front = false;
+  };
+  std::vector<Near> near(n);
+  for (size_t k = 0; k < n; ++k) {
+    dirs[k] = forward + slopes[k] * right;
+    const double norm = dirs[k].norm();
+    t_max[k] = norm > 0.0 ? max_distance_m / norm : -1.0;
+  }
+  // A point p (relative to origin) is on column ray s when p = t (f + s r): in the (f, r)
+  // basis its depth is z = cross(p, r) / det and its slope w / z with w = cross(f, p) / det.
+  const auto depth = [&](const Eigen::Vector2d& p) {
+    return (p.x() * right.y() - p.y() * right.x()) / det;
+  };
+  const auto lateral = [&](const Eigen::Vector2d& p) {
+    return (forward.x() * p.y() - forward.y() * p.x()) / det;
+  };
+  // Columns whose slope lies in [lo, hi], widened by one column each side: the span only
+  // selects candidates, IntersectRaySegment decides.
+  const auto first_at_least = [&](double lo) {
+    const size_t k =
+        static_cast<size_t>(std::lower_bound(slopes.begin(), slopes.end(), lo) - slopes.begin());
+    return k > 0 ? k - 1 : 0;
+  };
+  const auto last_at_most = [&](double hi) {
+    const size_t k =
+        static_cast<size_t>(std::upper_bound(slopes.begin(), slopes.end(), hi) - slopes.begin());
+    return std::min(k, n - 1);  // == index of the last <= hi, plus one
+  };
+  const double max_t_any = *std::max_element(t_max.begin(), t_max.end());
+  // Pass 1: the façades in front of the camera with the columns they may cross, and a lower
+  // bound z_lo on the depth (= t) of any of their hits (slack far above the rounding).
+  struct Candidate {
+    double z_lo;
+    uint32_t id;
+    uint32_t k0;
+    uint32_t k1;
+  };
+  std::vector<Candidate> candidates;
+  for (uint32_t id = 0; id < segments_.size(); ++id) {
+    const Segment& s = segments_[id];
+    const Eigen::Vector2d pa = s.a - origin;
+    const Eigen::Vector2d pb = s.b - origin;
+    const double za = depth(pa);
+    const double zb = depth(pb);
+    const double scale = 1e-9 * (std::abs(za) + std::abs(zb) + 1.0);
+    const double z_min = std::min(za, zb);
+    const double z_max = std::max(za, zb);
+    if (z_max < -scale) continue;     // behind the camera: hits need depth t >= 0
+    if (z_min > max_t_any) continue;  // beyond every column's range
+    size_t k0 = 0;
+    size_t k1 = n - 1;
+    if (z_min > scale) {
+      const double sa = lateral(pa) / za;
+      const double sb = lateral(pb) / zb;
+      k0 = first_at_least(std::min(sa, sb));
+      k1 = last_at_most(std::max(sa, sb));
+    } else if (z_max > scale) {
+      // Crosses the camera's lateral line: the part in front spans from the front endpoint's
+      // slope to +-infinity, on the side where the segment passes the camera.
+      const Eigen::Vector2d& front = za > zb ? pa : pb;
+      const double s_front = lateral(front) / std::max(za, zb);
+      const double w0 = lateral(pa + (pb - pa) * (za / (za - zb)));
+      const double w_scale = 1e-9 * (pa.norm() + pb.norm() + 1.0);
+      if (w0 > w_scale) {
+        k0 = first_at_least(s_front);
+      } else if (w0 < -w_scale) {
+        k1 = last_at_most(s_front);
+      }  // else: passes (nearly) through the camera: every column
+    }    // else: lies (nearly) on the lateral line: every column
+    candidates.push_back({z_min - scale, id, static_cast<uint32_t>(k0), static_cast<uint32_t>(k1)});
+  }
+  // Pass 2, near to far. A column whose nearest hit is closer than every façade still to come
+  // and whose top no remaining façade can raise is closed for good (skipped by `next_open`);
+  // a single façade is skipped on a column by the same test with its own height.
+  std::sort(candidates.begin(), candidates.end(),
+            [](const Candidate& p, const Candidate& q) { return p.z_lo < q.z_lo; });
+  std::vector<double> remaining_max_height(candidates.size() + 1, -kInfinity);
+  for (size_t i = candidates.size(); i-- > 0;) {
+    remaining_max_height[i] =
+        std::max(remaining_max_height[i + 1], segments_[candidates[i].id].height_m);
+  }
+  std::vector<uint32_t> next_open(n + 1);
+  for (size_t k = 0; k <= n; ++k) next_open[k] = static_cast<uint32_t>(k);
+  const auto find_open = [&](uint32_t k) {
+    uint32_t root = k;
+    while (next_open[root] != root) root = next_open[root];
+    while (next_open[k] != root) {
+      const uint32_t next = next_open[k];
+      next_open[k] = root;
+      k = next;
+    }
+    return root;
+  };
+  // Upper bound of (h - c) / t over hits with t >= z_lo on column k.
+  const auto bound = [&](double h, double z_lo, size_t k) {
+    const double dh = h - c;
+    if (dh >= 0.0) return dh / z_lo;
+    return dh / t_max[k];
+  };
+  // Hot per-column state kept compact (ColumnCast is large); copied out at the end.
+  std::vector<double> top(n, -kInfinity);
+  for (size_t i = 0; i < candidates.size(); ++i) {
+    const Candidate& cand = candidates[i];
+    const Segment& s = segments_[cand.id];
+    const bool can_skip = cand.z_lo > 0.0;
+    for (uint32_t k = find_open(cand.k0); k <= cand.k1 && k < n; k = find_open(k + 1)) {
+      const Near& nk = near[k];
+      if (can_skip && nk.id != kNoFacade && nk.t < cand.z_lo) {
+        if (bound(remaining_max_height[i], cand.z_lo, k) <= top[k]) {
+          next_open[k] = k + 1;  // closed: nothing further can change this column
+          continue;
+        }
+        if (bound(s.height_m, cand.z_lo, k) <= top[k]) continue;
+      }
+      double t = 0.0;
+      bool front_facing = false;
+      if (!IntersectRaySegment(origin, dirs[k], s.a, s.b, &t, &front_facing)) continue;
+      if (t < 0.0 || t > t_max[k]) continue;
+      ColumnCast& col = (*out)[k];
+      ++col.num_hits;
+      if (nk.id == kNoFacade || Before(t, front_facing, cand.id, nk.t, nk.front, nk.id)) {
+        near[k] = {cand.id, t, front_facing};
+      }
+      const double tan = (s.height_m - c) / t;
+      if (tan > top[k]) {
+        top[k] = tan;
+        col.top_t = t;
+        col.top_facade = cand.id;
+      }
+    }
+  }
+  for (size_t k = 0; k < n; ++k) (*out)[k].top_tan = top[k];
+  for (size_t k = 0; k < n; ++k) {
+    if (near[k].id == kNoFacade) continue;
+    ColumnCast& col = (*out)[k];
+    col.nearest = MakeHit(origin, dirs[k], near[k].id, near[k].t, near[k].front);
+    col.foot_tan = (segments_[near[k].id].min_height_m - c) / near[k].t;
+  }
 }
 
 std::optional<uint32_t> FacadeIndex::BuildingContaining(const Eigen::Vector2d& point) const {

@@ -156,6 +156,21 @@ class FacadeIndex {
   bool Visible(const Eigen::Vector2d& from, const Eigen::Vector2d& to,
                double tolerance_m = 0.01) const;
 
+  // Every column of one upright camera at once, for scoring a pose hypothesis: column k's ray
+  // has direction forward + slopes[k] * right (for a camera with yaw frame forward f and right
+  // r, unit, slopes[k] = (u_k - cx) / fx, t is then depth). `slopes` must be ascending and
+  // finite, forward and right finite and not parallel. (*out)[k] equals
+  // CastColumn(origin, forward + slopes[k] * right, ...) in nearest (façade, t) and in
+  // foot_tan/top_tan, bit for bit; top_facade is one façade attaining top_tan and num_hits
+  // counts the crossings tested. Why: instead of one grid traversal per column it projects each
+  // façade once onto the column axis, visits façades near to far and tests only the columns
+  // they span that are still open (exact IntersectRaySegment there); a column closes when its
+  // nearest hit is found and no façade left can raise its top.
+  void CastColumns(const Eigen::Vector2d& origin, const Eigen::Vector2d& forward,
+                   const Eigen::Vector2d& right, std::span<const double> slopes,
+                   double camera_height_m, double max_distance_m,
+                   std::vector<ColumnCast>* out) const;
+
   // Every façade crossing within max_distance_m in increasing t (ties as FirstHit orders them);
   // `visit(const RayHit&)` returns false to stop (e.g. at the first façade taller than h).
   template <typename Visitor>

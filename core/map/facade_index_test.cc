@@ -407,6 +407,57 @@ TEST_P(FacadeIndexExactness, BuildingContainingEqualsPointInPolygon) {
   EXPECT_GT(inside, 200);
 }
 
+TEST_P(FacadeIndexExactness, CastColumnsEqualsCastColumn) {
+  const RandomCity city = MakeRandomCity(15);
+  FacadeIndexOptions options;
+  options.cell_size_m = GetParam();
+  const FacadeIndex index = BuildOrDie(city.facades, options);
+  std::mt19937 rng(8);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  std::uniform_real_distribution<double> coord(-170.0, 170.0);
+  int compared = 0;
+  for (int camera = 0; camera < 60; ++camera) {
+    Vector2d origin(coord(rng), coord(rng));
+    if (camera % 10 == 0) origin = city.facades[static_cast<size_t>(camera)].a;    // on a corner
+    if (camera % 10 == 1) origin = 0.5 * (city.facades[5].a + city.facades[5].b);  // on a wall
+    const double yaw = 2.0 * std::numbers::pi * unit(rng);
+    Vector2d forward(std::cos(yaw), std::sin(yaw));
+    Vector2d right(std::sin(yaw), -std::cos(yaw));
+    if (camera % 4 == 3) right = -right;                       // mirrored basis
+    if (camera % 6 == 5) right = 1.3 * right + 0.2 * forward;  // skewed, longer
+    if (camera % 8 == 7) forward *= 2.5;                       // non-unit: t is not depth
+    const int width = camera % 3 == 0 ? 1024 : 97;
+    const double fx = 200.0 + 800.0 * unit(rng);
+    std::vector<double> slopes;
+    for (int u = 0; u < width; ++u) slopes.push_back((u - (width - 1) / 2.0) / fx);
+    const double max_distance = camera % 5 == 0 ? kInf : 40.0 + 200.0 * unit(rng);
+    const double camera_height = camera % 7 == 0 ? 70.0 : 1.6;
+    std::vector<ColumnCast> got;
+    index.CastColumns(origin, forward, right, slopes, camera_height, max_distance, &got);
+    ASSERT_EQ(got.size(), slopes.size());
+    for (size_t k = 0; k < slopes.size(); ++k) {
+      const ColumnCast want =
+          index.CastColumn(origin, forward + slopes[k] * right, camera_height, max_distance);
+      ASSERT_EQ(got[k].nearest.has_value(), want.nearest.has_value())
+          << "camera " << camera << " column " << k;
+      EXPECT_EQ(got[k].top_tan, want.top_tan) << "camera " << camera << " column " << k;
+      if (!want.nearest) continue;
+      EXPECT_EQ(got[k].nearest->facade, want.nearest->facade) << camera << " " << k;
+      EXPECT_EQ(got[k].nearest->t, want.nearest->t);
+      EXPECT_EQ(got[k].foot_tan, want.foot_tan);
+      ++compared;
+    }
+  }
+  EXPECT_GT(compared, 10000);
+  // Unsorted slopes or a degenerate basis: nothing is claimed.
+  std::vector<ColumnCast> out;
+  index.CastColumns({0, 0}, {1, 0}, {0, -1}, std::vector<double>{0.1, -0.1}, 1.6, kInf, &out);
+  ASSERT_EQ(out.size(), 2u);
+  EXPECT_FALSE(out[0].nearest.has_value());
+  index.CastColumns({0, 0}, {1, 0}, {2, 0}, std::vector<double>{0.0}, 1.6, kInf, &out);
+  EXPECT_FALSE(out[0].nearest.has_value());
+}
+
 INSTANTIATE_TEST_SUITE_P(CellSizes, FacadeIndexExactness,
                          ::testing::Values(0.0 /* automatic */, 1.0, 4.0, 13.7, 64.0));
 
