@@ -9,7 +9,8 @@
 // touches after the cell is grown by kCellPadding (so a hit on a cell border is in both cells,
 // whatever the rounding), and a hit is only accepted while it lies within the ray interval of
 // the cell being visited (so a later cell cannot hold a closer hit). facade_index_test checks
-// FirstHit and CastColumn against a brute force over every façade on thousands of random rays.
+// FirstHit, ForEachHit, CastColumn(s) and BuildingContaining against brute force over every
+// façade on thousands of random rays (along edges, through vertices, on cell borders).
 //
 // Conventions shared by every query (ENU metres, the ground plane z = 0):
 // - A ray is origin + t * direction, t >= 0. The direction need not be unit: t is in units of
@@ -157,8 +158,9 @@ class FacadeIndex {
                double tolerance_m = 0.01) const;
 
   // Every column of one upright camera at once, for scoring a pose hypothesis: column k's ray
-  // has direction forward + slopes[k] * right (for a camera with yaw frame forward f and right
-  // r, unit, slopes[k] = (u_k - cx) / fx, t is then depth). `slopes` must be ascending and
+  // has direction forward + slopes[k] * right (for an upright camera with heading psi, clockwise
+  // from north: forward = (sin psi, cos psi), right = (cos psi, -sin psi), and
+  // slopes[k] = (u_k - cx) / fx; t is then depth). `slopes` must be ascending and
   // finite, forward and right finite and not parallel. (*out)[k] equals
   // CastColumn(origin, forward + slopes[k] * right, ...) in nearest (façade, t) and in
   // foot_tan/top_tan, bit for bit; top_facade is one façade attaining top_tan and num_hits
