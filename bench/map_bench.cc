@@ -300,19 +300,20 @@ int Run(const Args& args) {
   double sink = 0, max_diff = 0;
   std::vector<double> geolib_ns, fast_ns;
   for (int rep = 0; rep < 5; ++rep) {
-    auto t0 = Clock::now();
+    // Thread CPU time: these loops run for milliseconds, long enough to be preempted.
+    double t0 = ThreadCpuNs();
     for (const LatLon& p : vertices) {
       double x, y, z;
       lc.Forward(p.lat, p.lon, 0.0, x, y, z);
       sink += x + y;
     }
-    geolib_ns.push_back(Ns(Clock::now() - t0) / static_cast<double>(vertices.size()));
-    t0 = Clock::now();
+    geolib_ns.push_back((ThreadCpuNs() - t0) / static_cast<double>(vertices.size()));
+    t0 = ThreadCpuNs();
     for (const LatLon& p : vertices) {
       const Eigen::Vector2d e = projector.Project(p);
       sink += e.x() + e.y();
     }
-    fast_ns.push_back(Ns(Clock::now() - t0) / static_cast<double>(vertices.size()));
+    fast_ns.push_back((ThreadCpuNs() - t0) / static_cast<double>(vertices.size()));
   }
   for (const LatLon& p : vertices) {
     double x, y, z;
@@ -398,12 +399,12 @@ int Run(const Args& args) {
     clock_ns.push_back(Ns(Clock::now() - t0));
   }
   // Batched (no per-ray clock): mean ns per FirstHit.
-  const auto tb = Clock::now();
+  const double tb = ThreadCpuNs();
   for (const RayCase& r : rays) {
     const auto hit = locals[r.map].index.FirstHit(r.origin, r.direction, kMaxRay);
     sink += hit ? hit->t : 0.0;
   }
-  const double batched_ns = Ns(Clock::now() - tb) / static_cast<double>(rays.size());
+  const double batched_ns = (ThreadCpuNs() - tb) / static_cast<double>(rays.size());
 
   // --- Cache bytes per building: every tile resident.
   for (const TileId& id : (*source)->tile_ids()) (void)map.cache()->Get(id);
@@ -445,17 +446,19 @@ int Run(const Args& args) {
   Row("CastColumn (nearest + top edge), per ray", Summarize(column_ns), "ns", "");
   Row("hypothesis: CastColumns, 1024 columns", Summarize(columns_us), "us", "");
   Row("hypothesis: 1024 x CastColumn (+ compare)", Summarize(columns_single_us), "us", "");
-  Row("ENU GeographicLib LocalCartesian, per vertex", Summarize(geolib_ns), "ns", "");
-  Row("ENU EnuProjector, per vertex", Summarize(fast_ns), "ns", "");
+  Row("ENU GeographicLib LocalCartesian::Forward *", Summarize(geolib_ns), "ns", "");
+  Row("ENU EnuProjector::Project, per vertex *", Summarize(fast_ns), "ns", "");
   Row("steady_clock::now() pair (overhead in rows)", Summarize(clock_ns), "ns", "");
-  std::printf("\n");
+  std::printf(
+      "(* thread CPU time of 5 passes over all vertices; other rows are wall time per call)\n\n");
   std::printf(
       "per query (mean): %.0f candidate buildings from tiles, %.0f kept, %.0f façades, "
       "%.0f corners, %.0f KB LocalMap\n",
       candidates_sum / n_queries, buildings_sum / n_queries, facades_sum / n_queries,
       corners_sum / n_queries, static_cast<double>(local_bytes_sum) / n_queries / 1024.0);
   std::printf(
-      "FirstHit batched (no per-ray clock): %.1f ns/ray; %zu of %zu rays hit; exactness: "
+      "FirstHit batched (thread CPU, no per-ray clock): %.1f ns/ray mean; %zu of %zu rays hit; "
+      "exactness: "
       "%zu mismatches vs brute force on %zu rays\n",
       batched_ns, hits, rays.size(), mismatches, brute_ns.size());
   std::printf("facade index grid: %.1f m cells (%s), %dx%d cells in the first neighbourhood\n",

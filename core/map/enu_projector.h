@@ -2,11 +2,12 @@
 
 // Fast WGS84 -> local ENU for map footprints (ground points, ellipsoidal height 0).
 //
-// Why not LocalEnuFrame::EnuFromWgs84 directly: GeographicLib's LocalCartesian::Forward costs
-// ~4 trigonometric calls per point, and a 150 m neighbourhood has 2-5 thousand vertices, which
-// alone would eat a large part of the 1 ms query budget. This projector is the same exact
-// computation (geodetic -> ECEF -> rotation into the tangent frame, no flat-earth shortcut), but
-// with the origin's sines and cosines precomputed and the point's sin/cos evaluated as
+// Why not LocalEnuFrame::EnuFromWgs84 directly: GeographicLib's LocalCartesian::Forward does
+// the full geodetic trigonometry per point; measured by citypose-bench-map on this machine it
+// costs 50-85 ns a vertex against 22-28 ns here, i.e. 40-70 us of each 150 m neighbourhood query
+// (~1,500 vertices, 1 ms budget). This projector is the same exact computation
+// (geodetic -> ECEF -> rotation into the tangent frame, no flat-earth shortcut), but with the
+// origin's sines and cosines precomputed and the point's sin/cos evaluated as
 // sin(lat0 + d) = sin(lat0) cos(d) + cos(lat0) sin(d) with short Taylor series in the small
 // offset d. The east component is formed as (N cos(lat)) sin(dlon), which avoids the ECEF
 // cancellation entirely. Agreement with GeographicLib is ~1e-9 m within 5 km
