@@ -108,6 +108,7 @@ void PlaceClutter(const SceneGeometry& g, const std::vector<Segment>& segs, cons
   const int trees = static_cast<int>(rng.Below(o.max_trees + 1));
   const int people = static_cast<int>(rng.Below(o.max_people + 1));
   const int cars = static_cast<int>(rng.Below(o.max_cars + 1));
+  const int poles = static_cast<int>(rng.Below(o.max_poles + 1));
   for (int i = 0, tries = 0; i < cars && tries < 60; ++tries) {
     const Vec2 p = ground_point();
     const auto [si, d] = NearestCarriageway(segs, p);
@@ -145,6 +146,30 @@ void PlaceClutter(const SceneGeometry& g, const std::vector<Segment>& segs, cons
     if (!free_at(p, 1.0)) continue;
     placed.push_back({p, t.crown_radius_m});
     objects->trees.push_back(t);
+    ++i;
+  }
+  for (int i = 0, tries = 0; i < poles && tries < 60; ++tries) {
+    const Vec2 p = ground_point();
+    const auto [si, d] = NearestCarriageway(segs, p);
+    if (si < 0) break;
+    const Segment& s = segs[si];
+    if (d < s.half_width_m + 0.4 || d > s.half_width_m + 1.0) continue;  // at the curb
+    ClutterObject pole;
+    pole.kind = ClutterKind::kPole;
+    pole.position = p;
+    // The lamp arm reaches over the road.
+    const Vec2 ab = s.b - s.a;
+    const double t = std::clamp((p - s.a).dot(ab) / ab.squaredNorm(), 0.0, 1.0);
+    const Vec2 to_road = s.a + t * ab - p;
+    pole.heading_rad = std::atan2(to_road.y(), to_road.x());
+    pole.height_m = rng.Uniform(5.0, 8.0);
+    pole.length_m = rng.Uniform(1.0, 2.2);
+    pole.width_m = rng.Uniform(0.14, 0.2);
+    pole.seed = static_cast<uint32_t>(rng.Next());
+    if ((p - pose.cam_in_world.head<2>()).norm() < o.min_distance_m) continue;
+    if (!free_at(p, 0.3)) continue;
+    placed.push_back({p, 0.3});
+    objects->clutter.push_back(pole);
     ++i;
   }
   for (int i = 0, tries = 0; i < people && tries < 60; ++tries) {
@@ -229,7 +254,9 @@ bool ClutterOptions::IsValid(std::string* error) const {
     if (error != nullptr) *error = m;
     return false;
   };
-  if (max_trees < 0 || max_people < 0 || max_cars < 0) return fail("counts must be >= 0");
+  if (max_trees < 0 || max_people < 0 || max_cars < 0 || max_poles < 0) {
+    return fail("counts must be >= 0");
+  }
   if (!(empty_probability >= 0 && empty_probability <= 1)) return fail("bad empty probability");
   if (!(min_distance_m >= 0 && max_distance_m > min_distance_m)) return fail("bad distance range");
   return true;

@@ -58,9 +58,10 @@ struct SensorNoiseOptions {
 };
 
 struct ClutterOptions {
-  int max_trees = 4;
+  int max_trees = 3;
   int max_people = 6;
   int max_cars = 4;
+  int max_poles = 3;               // street lights at the curb
   double empty_probability = 0.1;  // scenes with no clutter at all
   double min_distance_m = 4.0;     // from the camera
   double max_distance_m = 45.0;

@@ -40,13 +40,14 @@ struct TreeObject {
   uint32_t seed = 0;
 };
 
-enum class ClutterKind : uint8_t { kPerson = 0, kCar = 1 };
+enum class ClutterKind : uint8_t { kPerson = 0, kCar = 1, kPole = 2 };
 
-// People and cars: simple shapes in front of façades, labelled "other" (class 0).
+// People, cars and street-light poles: simple shapes in front of façades, labelled "other"
+// (class 0). Poles add the vertical lines that are not façade edges, as in real streets.
 struct ClutterObject {
   ClutterKind kind = ClutterKind::kPerson;
   Eigen::Vector2d position = Eigen::Vector2d::Zero();
-  double heading_rad = 0.0;  // direction of the long axis (cars), counter-clockwise from east
+  double heading_rad = 0.0;  // long axis (cars) or lamp arm (poles), counter-clockwise from east
   double length_m = 0.5;
   double width_m = 0.5;
   double height_m = 1.75;

@@ -328,6 +328,7 @@ enum class Kind : uint8_t {
   kCrown,
   kPerson,
   kCar,
+  kPole,
 };
 
 struct Fragment {
@@ -452,6 +453,52 @@ std::optional<std::pair<double, Vec3>> RayBox(const Vec3& c, const Vec3& d, cons
   if (t0 <= 0) return std::nullopt;
   return std::pair{t0, normal};
 }
+
+// Clutter primitives in an object's frame, each inscribed in its box [lo, hi]: the box itself,
+// the vertical elliptic cylinder, or the ellipsoid.
+struct Shape {
+  enum Type : uint8_t { kBox, kCylinder, kEllipsoid } type;
+  Vec3 lo, hi;
+  uint8_t part;
+
+  // Entry distance and outward normal (object frame) of the ray c + t d, camera outside.
+  std::optional<std::pair<double, Vec3>> Intersect(const Vec3& c, const Vec3& d) const {
+    if (type == kBox) return RayBox(c, d, lo, hi);
+    const Vec3 mid = 0.5 * (lo + hi), half = 0.5 * (hi - lo);
+    if (type == kEllipsoid) {
+      const Vec3 o = (c - mid).cwiseQuotient(half), ds = d.cwiseQuotient(half);
+      const double a = ds.squaredNorm(), b = 2 * ds.dot(o), cc = o.squaredNorm() - 1;
+      const double disc = b * b - 4 * a * cc;
+      if (disc < 0) return std::nullopt;
+      const double t = (-b - std::sqrt(disc)) / (2 * a);
+      if (t <= 0) return std::nullopt;
+      const Vec3 q = (o + t * ds).cwiseQuotient(half);
+      return std::pair{t, q.normalized()};
+    }
+    const Eigen::Vector2d o = (c - mid).head<2>().cwiseQuotient(half.head<2>());
+    const Eigen::Vector2d ds = d.head<2>().cwiseQuotient(half.head<2>());
+    std::optional<std::pair<double, Vec3>> best;
+    const double a = ds.squaredNorm();
+    if (a > 1e-12) {
+      const double b = 2 * ds.dot(o), cc = o.squaredNorm() - 1;
+      const double disc = b * b - 4 * a * cc;
+      if (disc >= 0) {
+        const double t = (-b - std::sqrt(disc)) / (2 * a);
+        const double z = c.z() + t * d.z();
+        if (t > 0 && z >= lo.z() && z <= hi.z()) {
+          const Eigen::Vector2d q = (o + t * ds).cwiseQuotient(half.head<2>());
+          best = std::pair{t, Vec3(q.x(), q.y(), 0).normalized()};
+        }
+      }
+    }
+    // Top cap, seen from above.
+    if (!best && d.z() < 0 && c.z() > hi.z()) {
+      const double t = (hi.z() - c.z()) / d.z();
+      if ((o + t * ds).squaredNorm() <= 1) best = std::pair{t, Vec3::UnitZ()};
+    }
+    return best;
+  }
+};
 
 class GeometryPass {
  public:
@@ -658,7 +705,10 @@ class GeometryPass {
   void Clutter(const std::vector<ClutterObject>& objects) {
     for (uint32_t oi = 0; oi < objects.size(); ++oi) {
       const ClutterObject& ob = objects[oi];
-      const double r = 0.5 * std::hypot(ob.length_m, ob.width_m) + 0.1;
+      // Poles' lamp arms start at the pole and reach length_m out.
+      const double r = (ob.kind == ClutterKind::kPole ? ob.length_m
+                                                      : 0.5 * std::hypot(ob.length_m, ob.width_m)) +
+                       0.1;
       const Vec3 lo(ob.position.x() - r, ob.position.y() - r, 0);
       const Vec3 hi(ob.position.x() + r, ob.position.y() + r, ob.height_m + 0.05);
       const PixelBox box = ProjectedAabb(lo, hi, pose_, cam_, near_);
@@ -672,41 +722,59 @@ class GeometryPass {
         return Vec3(ch * v.x() - sh * v.y(), sh * v.x() + ch * v.y(), v.z());
       };
       const Vec3 c_local = to_local(rays_.c - Vec3(ob.position.x(), ob.position.y(), 0));
-      struct Box {
-        Vec3 lo, hi;
-        uint8_t part;
-      };
-      std::vector<Box> boxes;
+      std::vector<Shape> shapes;
       const double hl = ob.length_m / 2, hw = ob.width_m / 2;
       if (ob.kind == ClutterKind::kCar) {
-        boxes.push_back({Vec3(-hl, -hw, 0.22), Vec3(hl, hw, 0.42 * ob.height_m + 0.35), 0});
         const double z_belt = 0.42 * ob.height_m + 0.35;
-        boxes.push_back({Vec3(-0.3 * ob.length_m, -hw + 0.1, z_belt),
-                         Vec3(0.2 * ob.length_m, hw - 0.1, ob.height_m), 1});
+        shapes.push_back({Shape::kBox, Vec3(-hl, -hw, 0.22), Vec3(hl, hw, z_belt), 0});
+        shapes.push_back({Shape::kBox, Vec3(-0.3 * ob.length_m, -hw + 0.1, z_belt),
+                          Vec3(0.2 * ob.length_m, hw - 0.1, ob.height_m), 1});
         for (int k = 0; k < 4; ++k) {
           const double wx = (k & 1 ? 1 : -1) * (hl - 0.75);
           const double wy = (k & 2 ? 1 : -1) * (hw - 0.13);
-          boxes.push_back({Vec3(wx - 0.32, wy - 0.13, 0), Vec3(wx + 0.32, wy + 0.14, 0.62), 2});
+          shapes.push_back(
+              {Shape::kBox, Vec3(wx - 0.32, wy - 0.13, 0), Vec3(wx + 0.32, wy + 0.14, 0.62), 2});
         }
+      } else if (ob.kind == ClutterKind::kPole) {
+        shapes.push_back({Shape::kCylinder, Vec3(-hw, -hw, 0), Vec3(hw, hw, ob.height_m), 0});
+        shapes.push_back({Shape::kBox, Vec3(0, -0.05, ob.height_m - 0.12),
+                          Vec3(ob.length_m, 0.05, ob.height_m), 1});
+        shapes.push_back({Shape::kBox, Vec3(ob.length_m - 0.45, -0.14, ob.height_m - 0.22),
+                          Vec3(ob.length_m, 0.14, ob.height_m - 0.05), 1});
       } else {
         const double leg = 0.48 * ob.height_m;
-        boxes.push_back({Vec3(-hl * 0.6, -hw * 0.8, 0), Vec3(hl * 0.6, hw * 0.8, leg), 0});
-        boxes.push_back({Vec3(-hl * 0.7, -hw, leg), Vec3(hl * 0.7, hw, ob.height_m - 0.24), 1});
-        boxes.push_back({Vec3(-0.1, -0.09, ob.height_m - 0.24), Vec3(0.1, 0.09, ob.height_m), 2});
+        const double head = 0.24;
+        for (int k = 0; k < 2; ++k) {
+          const double yc = (k ? 1 : -1) * hw * 0.45;
+          shapes.push_back({Shape::kCylinder, Vec3(-0.08, yc - 0.075, 0),
+                            Vec3(0.08, yc + 0.075, leg + 0.05), 0});
+        }
+        shapes.push_back({Shape::kCylinder, Vec3(-hl * 0.7, -hw * 0.8, leg),
+                          Vec3(hl * 0.7, hw * 0.8, ob.height_m - head + 0.02), 1});
+        for (int k = 0; k < 2; ++k) {  // arms
+          const double yc = (k ? 1 : -1) * (hw * 0.8 + 0.04);
+          shapes.push_back({Shape::kCylinder, Vec3(-0.05, yc - 0.05, leg + 0.05),
+                            Vec3(0.05, yc + 0.05, ob.height_m - head - 0.05), 1});
+        }
+        shapes.push_back({Shape::kEllipsoid, Vec3(-0.1, -0.09, ob.height_m - head),
+                          Vec3(0.1, 0.09, ob.height_m), 2});
       }
+      const Kind kind = ob.kind == ClutterKind::kCar
+                            ? Kind::kCar
+                            : (ob.kind == ClutterKind::kPole ? Kind::kPole : Kind::kPerson);
       for (int y = box.y0; y <= box.y1; ++y) {
         for (int x = box.x0; x <= box.x1; ++x) {
           const Vec3 d = to_local(rays_.Ray(x, y));
           Fragment& f = At(x, y);
-          for (const Box& b : boxes) {
-            const auto hit = RayBox(c_local, d, b.lo, b.hi);
+          for (const Shape& shape : shapes) {
+            const auto hit = shape.Intersect(c_local, d);
             if (!hit || hit->first < near_ || hit->first >= f.depth) continue;
             const Vec3 n = to_world(hit->second);
             const Vec3 p = c_local + hit->first * d;
             f.depth = static_cast<float>(hit->first);
-            f.kind = ob.kind == ClutterKind::kCar ? Kind::kCar : Kind::kPerson;
+            f.kind = kind;
             f.id = oi;
-            f.part = b.part;
+            f.part = shape.part;
             f.u = static_cast<float>(p.x());
             f.v = static_cast<float>(p.z());
             f.nx = static_cast<float>(n.x());
@@ -1034,6 +1102,11 @@ class Shader {
       case Kind::kCar:
         c = Car(f, d);
         break;
+      case Kind::kPole: {
+        const float g = 0.12f + 0.1f * Unit(objects_.clutter[f.id].seed);
+        c = Lit(Rgb(g, g * 1.05f, g), Vec3(f.nx, f.ny, f.nz), 0.9f);
+        break;
+      }
     }
     const double haze = 1.0 - std::exp(-dist / l_.haze_m);
     return Mix(c, l_.horizon, haze);
@@ -1132,12 +1205,10 @@ class Shader {
     Rgb asphalt = l_.asphalt * (0.85f + 0.3f * big) * (0.88f + 0.24f * fine);
     Rgb sidewalk = l_.sidewalk * (0.9f + 0.2f * big) * (0.9f + 0.2f * fine);
     if (l_.ground_patch >= 0) {
-      const TexturePatch& p = tex_->grounds[l_.ground_patch];
-      const double m_per_px = 0.015;
-      const Rgb t = FromCv(SamplePatch(p, x / m_per_px, y / m_per_px, fp / m_per_px));
-      const Rgb rel = t.cwiseQuotient(FromCv(p.mean).cwiseMax(Rgb::Constant(0.05f)));
-      asphalt = asphalt.cwiseProduct(Mix(Rgb::Ones(), rel, 0.35));
-      sidewalk = sidewalk.cwiseProduct(Mix(Rgb::Ones(), rel, 0.35));
+      // Real road photos are steep perspective views: their texture smears when laid flat, so
+      // only their colour is used.
+      const Rgb m = FromCv(tex_->grounds[l_.ground_patch].mean);
+      asphalt = Mix(asphalt, m * (asphalt.mean() / std::max(0.05f, m.mean())), 0.6);
     }
     const double hf = 0.5 * fp;
     // Road surface, curb top (light), gutter (dark), then sidewalk.
@@ -1160,6 +1231,7 @@ class Shader {
       const double ex = std::max(0.0, lx - 0.5 * o.length_m),
                    ey = std::max(0.0, ly - 0.5 * o.width_m);
       const double outside = std::hypot(ex, ey);
+      if (o.kind == ClutterKind::kPole) continue;
       ao *= static_cast<float>(1.0 - (o.kind == ClutterKind::kCar ? 0.6 : 0.4) *
                                          std::exp(-outside / 0.25));
     }
@@ -1363,8 +1435,9 @@ class Shader {
     }
     const float leaf = 0.7f + 1.1f * (f.u - 0.4f);
     // Self-shadowing: the underside and the far side of the crown are darker.
-    const float under = 0.6f + 0.4f * std::clamp(0.5f + 0.5f * f.v, 0.0f, 1.0f);
-    return Lit(c * leaf, Vec3(f.nx, f.ny, f.nz), under);
+    const float under = 0.7f + 0.3f * std::clamp(0.5f + 0.5f * f.v, 0.0f, 1.0f);
+    // Leaves pass some light through: a floor under the lighting keeps shaded crowns green.
+    return Lit(c * leaf, Vec3(f.nx, f.ny, f.nz), under) + c * (0.12f * leaf);
   }
 
   Rgb Person(const Fragment& f) const {
@@ -1443,6 +1516,7 @@ uint8_t ClassOf(Kind k) {
       return kClassVegetation;
     case Kind::kPerson:
     case Kind::kCar:
+    case Kind::kPole:
       return kClassOther;
   }
   return kClassOther;
