@@ -68,6 +68,32 @@ ApiErrorOr<ImageHeader> ReadJpegHeader(const unsigned char* p, size_t n) {
   }
 }
 
+// libjpeg decodes a truncated file "successfully" (grey below the cut, a warning on stderr),
+// which would hand the estimator half a photo. Entropy-coded data never contains FF D9 (a
+// literal FF is stuffed as FF 00), so a complete file has an EOI marker after its first
+// start-of-scan; thumbnails in APP segments come before that scan and are skipped by length.
+bool JpegHasEndOfImage(const unsigned char* p, size_t n) {
+  size_t i = 2;
+  while (i + 4 <= n) {
+    if (p[i] != 0xFF) return false;
+    while (i < n && p[i] == 0xFF) ++i;
+    if (i >= n) return false;
+    const unsigned char marker = p[i++];
+    if (marker == 0x01 || (marker >= 0xD0 && marker <= 0xD7)) continue;
+    if (marker == 0xD9) return true;
+    if (i + 2 > n) return false;
+    const uint16_t length = BigEndian16(p + i);
+    if (marker == 0xDA) {
+      for (size_t j = i + length; j + 1 < n; ++j) {
+        if (p[j] == 0xFF && p[j + 1] == 0xD9) return true;
+      }
+      return false;
+    }
+    i += length;
+  }
+  return false;
+}
+
 }  // namespace
 
 ApiErrorOr<ImageHeader> ReadImageHeader(std::string_view bytes) {
@@ -101,6 +127,10 @@ ApiErrorOr<cv::Mat> DecodeImage(std::string_view bytes, const DecodeOptions& opt
   if (!header.ok()) return header.error();
   // imdecode wants a Mat; this one wraps the caller's bytes without copying.
   if (bytes.size() > 0x7FFFFFFFu) return Undecodable("the image is larger than 2 GB");
+  if (header->format == ImageFormat::kJpeg &&
+      !JpegHasEndOfImage(reinterpret_cast<const unsigned char*>(bytes.data()), bytes.size())) {
+    return Undecodable("truncated JPEG (no end-of-image marker)");
+  }
   const cv::Mat encoded(1, static_cast<int>(bytes.size()), CV_8UC1,
                         const_cast<char*>(bytes.data()));
   cv::Mat image;

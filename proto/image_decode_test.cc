@@ -117,6 +117,7 @@ TEST(ImageDecodeTest, UndecodableInputsAre400) {
       png.substr(0, 60),   // header fine, data truncated
       jpeg.substr(0, 4),   // SOI only
       jpeg.substr(0, jpeg.size() / 3),
+      jpeg.substr(0, jpeg.size() - 2),  // everything but the EOI marker
       std::string("\xFF\xD8\xFF\xD9", 4),  // SOI EOI, no frame
   };
   for (const std::string& bytes : bad) {

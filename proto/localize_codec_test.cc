@@ -34,8 +34,8 @@ TEST(LocalizeCodecTest, ParsesTheHeadingPitchRollExample) {
   EXPECT_EQ(parsed->image.substr(1, 3), "PNG");
   EXPECT_DOUBLE_EQ(*parsed->intrinsics.fx, 7.0);
   EXPECT_DOUBLE_EQ(*parsed->intrinsics.cy, 2.5);
-  EXPECT_DOUBLE_EQ(parsed->sensor.position.lat, 40.7203);
-  EXPECT_DOUBLE_EQ(parsed->sensor.position.lon, -73.989);
+  EXPECT_DOUBLE_EQ(parsed->sensor.position.lat, 47.0);
+  EXPECT_DOUBLE_EQ(parsed->sensor.position.lon, 8.0);
   EXPECT_DOUBLE_EQ(parsed->sensor.height_above_ground_m, 1.6);
   EXPECT_DOUBLE_EQ(*parsed->sensor.horizontal_accuracy_m, 10.0);
   EXPECT_DOUBLE_EQ(*parsed->sensor.heading_accuracy_deg, 15.0);
@@ -208,7 +208,7 @@ TEST(LocalizeCodecTest, RejectsInvalidJsonOverflowAndDeepNesting) {
   // JSON has no NaN literal, and a number that overflows a double is refused by the parser.
   for (const char* bad : {"1e999", "NaN", "-Infinity"}) {
     std::string text = BaseRequest().dump();
-    const std::string needle = "\"latitude\":40.7203";
+    const std::string needle = "\"latitude\":47.0";
     ASSERT_NE(text.find(needle), std::string::npos);
     text.replace(text.find(needle), needle.size(), std::string("\"latitude\":") + bad);
     auto overflow = ParseLocalizeRequest(text, {});
@@ -272,7 +272,7 @@ TEST(LocalizeCodecTest, ResolvesIntrinsicsAgainstTheImageSize) {
 
 TEST(LocalizeCodecTest, WritesTheResponseShape) {
   SensorPose sensor;
-  sensor.position = {40.7203, -73.989};
+  sensor.position = {47.0, 8.0};
   sensor.world_from_cam = WorldFromCamFromHeadingPitchRoll({130.0, 5.0, -1.0});
   LocalizeResult result;
   result.status = LocalizeStatus::kOrientationOnly;
@@ -295,7 +295,7 @@ TEST(LocalizeCodecTest, WritesTheResponseShape) {
   EXPECT_NEAR(body["pose"]["orientation"]["rollDeg"].get<double>(), -1.0, 1e-6);
   EXPECT_TRUE(body["pose"]["orientation"]["quaternion"].contains("w"));
   EXPECT_NEAR(body["sensorPose"]["orientation"]["headingDeg"].get<double>(), 130.0, 1e-6);
-  EXPECT_DOUBLE_EQ(body["sensorPose"]["latitude"].get<double>(), 40.7203);
+  EXPECT_DOUBLE_EQ(body["sensorPose"]["latitude"].get<double>(), 47.0);
   EXPECT_DOUBLE_EQ(body["correction"]["horizontalM"].get<double>(), 0.0);
   EXPECT_NEAR(body["correction"]["rotationDeg"].get<double>(), 3.0, 1e-5);
   EXPECT_EQ(body["quality"]["status"], "ORIENTATION_ONLY");

@@ -83,11 +83,11 @@ TEST(LocalizeProtoTest, ExampleRequestsMeanTheSameToProtobufAndTheCodec) {
 
 TEST(LocalizeProtoTest, WhatTheCodecWritesParsesWithProtobuf) {
   SensorPose sensor;
-  sensor.position = {40.7203, -73.989};
+  sensor.position = {47.0, 8.0};
   sensor.world_from_cam = WorldFromCamFromHeadingPitchRoll({130.0, 5.0, -1.0});
   LocalizeResult result;
   result.status = LocalizeStatus::kLocalized;
-  result.position = {40.72035, -73.98895};
+  result.position = {47.00005, 8.00006};
   result.world_from_cam = WorldFromCamFromHeadingPitchRoll({127.8, 4.1, -0.6});
   result.log_likelihood = -1234.5;
   result.confidence = 0.82;
@@ -103,7 +103,7 @@ TEST(LocalizeProtoTest, WhatTheCodecWritesParsesWithProtobuf) {
   v1::LocalizeResponse response;
   ASSERT_TRUE(ParsesAs(WriteLocalizeResponse(result, sensor, extras), &response));
   EXPECT_EQ(response.quality().status(), v1::Quality::LOCALIZED);
-  EXPECT_DOUBLE_EQ(response.pose().latitude(), 40.72035);
+  EXPECT_DOUBLE_EQ(response.pose().latitude(), 47.00005);
   EXPECT_NEAR(response.pose().orientation().heading_deg(), 127.8, 1e-6);
   EXPECT_NEAR(response.sensor_pose().orientation().heading_deg(), 130.0, 1e-6);
   EXPECT_GT(response.correction().horizontal_m(), 5.0);

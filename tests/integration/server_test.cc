@@ -1,0 +1,629 @@
+// The service over real sockets on 127.0.0.1, started in-process on an ephemeral port: every
+// route, both upload encodings, every error row of DESIGN.md §3 (exact code and body shape,
+// checked with protobuf's own JSON parser), limits, keep-alive, load shedding, disconnects and
+// the graceful drain.
+
+#include <google/protobuf/util/json_util.h>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <condition_variable>
+#include <filesystem>
+#include <future>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "citypose/v1/localize.pb.h"
+#include "proto/localize_codec.h"
+#include "server/city_map_backend.h"
+#include "server/http_server.h"
+#include "server/service.h"
+#include "tests/integration/http_client.h"
+#include "tests/integration/test_city.h"
+
+namespace citypose::server {
+namespace {
+
+using ::testing::HasSubstr;
+using citypose::testing::BuildRequest;
+using citypose::testing::Fetch;
+using citypose::testing::FormPart;
+using citypose::testing::Headers;
+using citypose::testing::HttpConnection;
+using citypose::testing::HttpReply;
+using json = nlohmann::json;
+using namespace std::chrono_literals;
+
+// Wraps the real backend; Localize() can be held at a gate (to fill the queue, to be in flight
+// during a drain, to outlive a deadline) and it records what it saw.
+class GatedBackend final : public Backend {
+ public:
+  explicit GatedBackend(const Backend* inner) : inner_(inner) {}
+
+  MapInfo map_info() const override { return inner_->map_info(); }
+  CacheInfo cache_info() const override { return inner_->cache_info(); }
+  Status CheckCoverage(const LatLon& p) const override { return inner_->CheckCoverage(p); }
+  StatusOr<std::vector<Building>> BuildingsWithin(const LatLon& c, double r) const override {
+    return inner_->BuildingsWithin(c, r);
+  }
+  StatusOr<LocalizeResult> Localize(const LocalizeQuery& query) const override {
+    std::unique_lock<std::mutex> lock(mutex_);
+    ++entered_;
+    changed_.notify_all();
+    while (!open_) {
+      if (query.cancelled != nullptr && query.cancelled->load()) {
+        ++cancelled_;
+        changed_.notify_all();
+        return CancelledError("cancelled at the gate");
+      }
+      if (query.deadline && std::chrono::steady_clock::now() >= *query.deadline) {
+        return DeadlineExceededError("deadline passed at the gate");
+      }
+      changed_.wait_for(lock, 5ms);
+    }
+    if (fail_) return InternalError("injected failure");
+    lock.unlock();
+    return inner_->Localize(query);
+  }
+
+  void Close() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    open_ = false;
+  }
+  void Open() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    open_ = true;
+    changed_.notify_all();
+  }
+  void Fail(bool fail) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    fail_ = fail;
+  }
+  bool WaitEntered(int n, std::chrono::milliseconds timeout = 10s) const {
+    std::unique_lock<std::mutex> lock(mutex_);
+    return changed_.wait_for(lock, timeout, [&] { return entered_ >= n; });
+  }
+  bool WaitCancelled(int n, std::chrono::milliseconds timeout = 10s) const {
+    std::unique_lock<std::mutex> lock(mutex_);
+    return changed_.wait_for(lock, timeout, [&] { return cancelled_ >= n; });
+  }
+  int entered() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return entered_;
+  }
+
+ private:
+  const Backend* inner_;
+  mutable std::mutex mutex_;
+  mutable std::condition_variable changed_;
+  bool open_ = true;
+  bool fail_ = false;
+  mutable int entered_ = 0;
+  mutable int cancelled_ = 0;
+};
+
+class CityFixture {
+ public:
+  static const CityMapBackend& Backend() {
+    static const std::unique_ptr<CityMapBackend> backend = [] {
+      const std::string path = ::testing::TempDir() + "/citypose_server_test_city.osm";
+      citypose::testing::WriteTestCityOsm(path);
+      auto loaded = CityMapBackend::Load(path, {});
+      if (!loaded.ok()) {
+        ADD_FAILURE() << loaded.status().ToString();
+        std::abort();
+      }
+      return std::move(loaded).value();
+    }();
+    return *backend;
+  }
+};
+
+class ServerTest : public ::testing::Test {
+ protected:
+  void SetUp() override { gated_ = std::make_unique<GatedBackend>(&CityFixture::Backend()); }
+  void TearDown() override { Stop(); }
+
+  void Start(std::vector<std::string> keys = {}) {
+    options_.listen_address = "127.0.0.1";
+    options_.port = 0;
+    options_.access_log = false;
+    pool_ = std::make_unique<WorkerPool>(options_.workers, options_.queue_capacity);
+    service_ = std::make_unique<Service>(options_, gated_.get(), pool_.get(), &metrics_,
+                                         ApiKeys(std::move(keys)));
+    http_ = std::make_unique<HttpServer>(options_, service_.get(), &metrics_);
+    ASSERT_TRUE(http_->Start().ok());
+    port_ = http_->port();
+  }
+
+  void Stop() {
+    if (gated_) gated_->Open();
+    if (http_) http_->Shutdown(2s);
+    if (pool_) pool_->Shutdown();  // before the HTTP server (and its I/O context) goes away
+    http_.reset();
+    service_.reset();
+    pool_.reset();
+  }
+
+  static json Request(double lat = citypose::testing::kCenterLat,
+                      double lon = citypose::testing::kCenterLon) {
+    return {{"intrinsics", {{"horizontalFovDeg", 60.0}}},
+            {"sensor",
+             {{"latitude", lat},
+              {"longitude", lon},
+              {"orientation", {{"headingDeg", 45.0}, {"pitchDeg", 2.0}, {"rollDeg", 0.0}}}}},
+            {"options", {{"returnDiagnostics", true}}}};
+  }
+  static std::string Photo() {
+    static const std::string photo = citypose::testing::TestPhoto(320, 240, ".jpg");
+    return photo;
+  }
+  static std::string JsonBody(json request = Request(), const std::string& image = Photo()) {
+    request["image"] = wire::EncodeBase64(image);
+    return request.dump();
+  }
+  std::optional<HttpReply> PostJson(const std::string& body, Headers headers = {},
+                                    const std::string& target = "/v1/localize") {
+    headers.emplace_back("Content-Type", "application/json");
+    return Fetch(port_, "POST", target, headers, body);
+  }
+
+  ServerOptions options_ = [] {
+    ServerOptions o;
+    o.workers = 2;
+    o.queue_capacity = 2;
+    o.max_body_bytes = 4 << 20;
+    o.max_header_bytes = 8192;
+    o.max_image_pixels = 4'000'000;
+    return o;
+  }();
+  Metrics metrics_;
+  std::unique_ptr<GatedBackend> gated_;
+  std::unique_ptr<WorkerPool> pool_;
+  std::unique_ptr<Service> service_;
+  std::unique_ptr<HttpServer> http_;
+  uint16_t port_ = 0;
+};
+
+template <typename Message>
+::testing::AssertionResult ParsesAs(const std::string& body, Message* message) {
+  google::protobuf::util::JsonParseOptions options;
+  options.ignore_unknown_fields = false;
+  const auto status = google::protobuf::util::JsonStringToMessage(body, message, options);
+  if (status.ok()) return ::testing::AssertionSuccess();
+  return ::testing::AssertionFailure() << status.ToString() << " in " << body.substr(0, 500);
+}
+
+// The error body of DESIGN.md §3, checked with protobuf's parser, with the expected values.
+void ExpectError(const std::optional<HttpReply>& reply, int code, const std::string& status,
+                 const std::string& reason, const std::string& field = "") {
+  ASSERT_TRUE(reply.has_value()) << "no response";
+  EXPECT_EQ(reply->status, code) << reason << " " << field << ": " << reply->body.substr(0, 300);
+  EXPECT_EQ(reply->Header("Content-Type"), "application/json");
+  v1::ErrorResponse error;
+  ASSERT_TRUE(ParsesAs(reply->body, &error));
+  EXPECT_EQ(error.error().code(), code);
+  EXPECT_EQ(v1::Error::Status_Name(error.error().status()), status) << reply->body;
+  EXPECT_FALSE(error.error().message().empty());
+  if (reason.empty()) {
+    EXPECT_EQ(error.error().details_size(), 0) << reply->body;
+  } else {
+    ASSERT_EQ(error.error().details_size(), 1) << reply->body;
+    EXPECT_EQ(error.error().details(0).reason(), reason) << reply->body;
+    EXPECT_EQ(error.error().details(0).field(), field) << reply->body;
+  }
+  EXPECT_FALSE(reply->Header("X-Request-Id").empty());
+}
+
+void ExpectLocalized(const std::optional<HttpReply>& reply, v1::LocalizeResponse* response) {
+  ASSERT_TRUE(reply.has_value()) << "no response";
+  ASSERT_EQ(reply->status, 200) << reply->body;
+  ASSERT_TRUE(ParsesAs(reply->body, response));
+  // Whatever the estimator managed, it says so honestly; the sensor pose is echoed.
+  EXPECT_NE(response->quality().status(), v1::Quality::STATUS_UNSPECIFIED);
+  EXPECT_NEAR(response->sensor_pose().latitude(), citypose::testing::kCenterLat, 1e-9);
+  EXPECT_NEAR(response->sensor_pose().orientation().heading_deg(), 45.0, 1e-6);
+  if (response->quality().status() == v1::Quality::SENSOR_ONLY) {
+    EXPECT_EQ(response->correction().horizontal_m(), 0.0);
+    EXPECT_NEAR(response->correction().rotation_deg(), 0.0, 1e-6);
+  }
+}
+
+TEST_F(ServerTest, HealthReadinessMetricsMapAndBuildings) {
+  Start();
+  auto health = Fetch(port_, "GET", "/healthz");
+  ASSERT_TRUE(health);
+  EXPECT_EQ(health->status, 200);
+  EXPECT_EQ(json::parse(health->body)["status"], "ok");
+
+  auto ready = Fetch(port_, "GET", "/readyz");
+  ASSERT_TRUE(ready);
+  EXPECT_EQ(ready->status, 200);
+
+  auto map = Fetch(port_, "GET", "/v1/map");
+  ASSERT_TRUE(map);
+  ASSERT_EQ(map->status, 200);
+  const json info = json::parse(map->body);
+  EXPECT_EQ(info["loaded"], true);
+  EXPECT_EQ(info["buildings"], 9);
+  EXPECT_LT(info["coverage"]["minLatitude"].get<double>(), citypose::testing::kCenterLat);
+  EXPECT_GT(info["coverage"]["maxLongitude"].get<double>(), citypose::testing::kCenterLon);
+  EXPECT_TRUE(info["cache"].contains("hits"));
+
+  auto buildings = Fetch(port_, "GET", "/v1/buildings?lat=47.0&lon=8.0&radiusM=40");
+  ASSERT_TRUE(buildings);
+  ASSERT_EQ(buildings->status, 200) << buildings->body;
+  EXPECT_EQ(buildings->Header("Content-Type"), "application/geo+json");
+  const json geo = json::parse(buildings->body);
+  EXPECT_EQ(geo["type"], "FeatureCollection");
+  ASSERT_FALSE(geo["features"].empty());
+  const json& feature = geo["features"][0];
+  EXPECT_EQ(feature["geometry"]["type"], "Polygon");
+  const json& ring = feature["geometry"]["coordinates"][0];
+  EXPECT_EQ(ring.front(), ring.back());  // closed, [lon, lat]
+  EXPECT_NEAR(ring[0][0].get<double>(), 8.0, 0.01);
+  EXPECT_GT(feature["properties"]["heightM"].get<double>(), 0.0);
+  auto all = Fetch(port_, "GET", "/v1/buildings?lat=47.0&lon=8.0&radiusM=200");
+  ASSERT_TRUE(all);
+  EXPECT_EQ(json::parse(all->body)["features"].size(), 9u);
+
+  ExpectError(Fetch(port_, "GET", "/v1/buildings?lat=47.0"), 400, "INVALID_ARGUMENT",
+              "REQUIRED_FIELD_MISSING", "lon");
+  ExpectError(Fetch(port_, "GET", "/v1/buildings?lat=47.0&lon=8.0&radiusM=5000"), 400,
+              "INVALID_ARGUMENT", "FIELD_OUT_OF_RANGE", "radiusM");
+  ExpectError(Fetch(port_, "GET", "/v1/buildings?lat=abc&lon=8.0"), 400, "INVALID_ARGUMENT",
+              "INVALID_TYPE", "lat");
+  ExpectError(Fetch(port_, "GET", "/v1/buildings?lat=48.85&lon=2.35"), 400,
+              "FAILED_PRECONDITION", "NO_MAP_COVERAGE", "lat");
+
+  // A localize first, so that the metrics have something to count.
+  v1::LocalizeResponse response;
+  ExpectLocalized(PostJson(JsonBody()), &response);
+  auto metrics = Fetch(port_, "GET", "/metrics");
+  ASSERT_TRUE(metrics);
+  EXPECT_EQ(metrics->status, 200);
+  EXPECT_THAT(metrics->Header("Content-Type"), HasSubstr("text/plain; version=0.0.4"));
+  EXPECT_THAT(metrics->body, HasSubstr("citypose_http_requests_total{route=\"/healthz\",method=\"GET\",code=\"200\"} 1"));
+  EXPECT_THAT(metrics->body, HasSubstr("citypose_http_requests_total{route=\"/v1/localize\",method=\"POST\",code=\"200\"} 1"));
+  EXPECT_THAT(metrics->body, HasSubstr("citypose_http_request_duration_seconds_bucket{route=\"/v1/localize\",le=\"+Inf\"} 1"));
+  EXPECT_THAT(metrics->body, HasSubstr("citypose_estimator_stage_duration_seconds_count{stage=\"decode\"} 1"));
+  EXPECT_THAT(metrics->body, HasSubstr("citypose_estimator_stage_duration_seconds_count{stage=\"queue\"} 1"));
+  EXPECT_THAT(metrics->body, HasSubstr("citypose_queue_depth 0"));
+  EXPECT_THAT(metrics->body, HasSubstr("citypose_tile_cache_misses_total"));
+  EXPECT_THAT(metrics->body, HasSubstr("citypose_build_info{version=\"0.1.0\""));
+  EXPECT_THAT(metrics->body, HasSubstr("citypose_workers 2"));
+}
+
+TEST_F(ServerTest, LocalizeWithBase64JsonAndTheAlias) {
+  Start();
+  for (const char* target : {"/v1/localize", "/localize"}) {
+    auto reply = PostJson(JsonBody(), {{"X-Request-Id", "test-request-1"}}, target);
+    v1::LocalizeResponse response;
+    ExpectLocalized(reply, &response);
+    EXPECT_EQ(reply->Header("X-Request-Id"), "test-request-1");
+    EXPECT_EQ(response.diagnostics().request_id(), "test-request-1");
+    EXPECT_EQ(response.diagnostics().image_width(), 320);
+    EXPECT_TRUE(response.diagnostics().timings_ms().contains("total"));
+    EXPECT_TRUE(response.diagnostics().timings_ms().contains("decode"));
+    EXPECT_FALSE(response.quality().message().empty());
+  }
+  // PNG too, and no diagnostics unless asked.
+  json request = Request();
+  request.erase("options");
+  auto reply = PostJson(JsonBody(request, citypose::testing::TestPhoto(200, 150, ".png")));
+  v1::LocalizeResponse response;
+  ExpectLocalized(reply, &response);
+  EXPECT_FALSE(response.has_diagnostics());
+  // A generated request id is 32 hex digits.
+  EXPECT_EQ(reply->Header("X-Request-Id").size(), 32u);
+}
+
+TEST_F(ServerTest, LocalizeWithMultipart) {
+  Start();
+  const std::string boundary = "------------------------9051914041544843365972754266";
+  json request = Request();
+  const std::string body = citypose::testing::MultipartBody(
+      {{"request", "request.json", "application/json", request.dump()},
+       {"image", "photo.jpg", "image/jpeg", Photo()}},
+      boundary);
+  auto reply = Fetch(port_, "POST", "/v1/localize",
+                     {{"Content-Type", "multipart/form-data; boundary=" + boundary}}, body);
+  v1::LocalizeResponse response;
+  ExpectLocalized(reply, &response);
+
+  // The multipart rows of the error table.
+  auto post = [&](const std::vector<FormPart>& parts) {
+    return Fetch(port_, "POST", "/v1/localize",
+                 {{"Content-Type", "multipart/form-data; boundary=" + boundary}},
+                 citypose::testing::MultipartBody(parts, boundary));
+  };
+  ExpectError(post({{"request", "", "", request.dump()}}), 400, "INVALID_ARGUMENT",
+              "REQUIRED_FIELD_MISSING", "image");
+  ExpectError(post({{"image", "p.jpg", "image/jpeg", Photo()}}), 400, "INVALID_ARGUMENT",
+              "REQUIRED_FIELD_MISSING", "request");
+  ExpectError(post({{"request", "", "", request.dump()}, {"image", "", "", Photo()},
+                    {"extra", "", "", "x"}}),
+              400, "INVALID_ARGUMENT", "UNKNOWN_FIELD", "extra");
+  ExpectError(post({{"request", "", "", JsonBody()}, {"image", "", "", Photo()}}), 400,
+              "INVALID_ARGUMENT", "CONFLICTING_FIELDS", "image");
+  ExpectError(Fetch(port_, "POST", "/v1/localize",
+                    {{"Content-Type", "multipart/form-data; boundary=" + boundary}},
+                    body.substr(0, body.size() / 2)),
+              400, "INVALID_ARGUMENT", "INVALID_MULTIPART");
+  ExpectError(Fetch(port_, "POST", "/v1/localize", {{"Content-Type", "multipart/form-data"}}, body),
+              400, "INVALID_ARGUMENT", "INVALID_MULTIPART");
+}
+
+TEST_F(ServerTest, EveryErrorRowHasItsCodeAndBody) {
+  Start();
+  // 400 INVALID_ARGUMENT: bad JSON, missing / out-of-range fields, NaN, undecodable image.
+  ExpectError(PostJson("{\"sensor\": "), 400, "INVALID_ARGUMENT", "INVALID_JSON");
+  ExpectError(PostJson(JsonBody(Request(91.0, 8.0))), 400, "INVALID_ARGUMENT",
+              "FIELD_OUT_OF_RANGE", "sensor.latitude");
+  json no_sensor = Request();
+  no_sensor.erase("sensor");
+  ExpectError(PostJson(JsonBody(no_sensor)), 400, "INVALID_ARGUMENT", "REQUIRED_FIELD_MISSING",
+              "sensor");
+  json nan = Request();
+  nan["sensor"]["longitude"] = "NaN";
+  ExpectError(PostJson(JsonBody(nan)), 400, "INVALID_ARGUMENT", "NON_FINITE_NUMBER",
+              "sensor.longitude");
+  json bad_enum = Request();
+  bad_enum["options"]["estimate"] = "EVERYTHING";
+  ExpectError(PostJson(JsonBody(bad_enum)), 400, "INVALID_ARGUMENT", "UNKNOWN_ENUM_VALUE",
+              "options.estimate");
+  ExpectError(PostJson(JsonBody(Request(), "definitely not a photo")), 400, "INVALID_ARGUMENT",
+              "UNDECODABLE_IMAGE", "image");
+  const std::string jpeg = Photo();
+  ExpectError(PostJson(JsonBody(Request(), jpeg.substr(0, jpeg.size() / 2))), 400,
+              "INVALID_ARGUMENT", "UNDECODABLE_IMAGE", "image");
+  // A 60000 x 60000 PNG header: refused from the header, nothing allocated.
+  std::string huge = citypose::testing::TestPhoto(8, 8, ".png");
+  for (int at : {16, 20}) {
+    huge[at] = 0;
+    huge[at + 1] = 0;
+    huge[at + 2] = static_cast<char>(0xEA);
+    huge[at + 3] = 0x60;
+  }
+  ExpectError(PostJson(JsonBody(Request(), huge)), 400, "INVALID_ARGUMENT", "IMAGE_TOO_LARGE",
+              "image");
+  json bad_cx = Request();
+  bad_cx["intrinsics"] = {{"fx", 300.0}, {"cx", 1000.0}};
+  ExpectError(PostJson(JsonBody(bad_cx)), 400, "INVALID_ARGUMENT", "FIELD_OUT_OF_RANGE",
+              "intrinsics.cx");
+
+  // 400 FAILED_PRECONDITION: outside the map, and the message says where the map is.
+  auto outside = PostJson(JsonBody(Request(48.8566, 2.3522)));
+  ExpectError(outside, 400, "FAILED_PRECONDITION", "NO_MAP_COVERAGE", "sensor");
+  EXPECT_THAT(outside->body, HasSubstr("47.0"));
+
+  // 404 / 405.
+  ExpectError(Fetch(port_, "GET", "/v2/nothing"), 404, "NOT_FOUND", "UNKNOWN_ROUTE");
+  auto wrong_method = Fetch(port_, "GET", "/v1/localize");
+  ExpectError(wrong_method, 405, "INVALID_ARGUMENT", "METHOD_NOT_ALLOWED");
+  EXPECT_EQ(wrong_method->Header("Allow"), "POST");
+
+  // 415: decided from the headers.
+  ExpectError(Fetch(port_, "POST", "/v1/localize", {{"Content-Type", "text/plain"}}, "hello"), 415,
+              "INVALID_ARGUMENT", "UNSUPPORTED_MEDIA_TYPE");
+
+  // 413 from Content-Length alone: the body is never sent, the answer comes anyway.
+  {
+    HttpConnection connection;
+    ASSERT_TRUE(connection.Connect(port_));
+    ASSERT_TRUE(connection.Send(BuildRequest("POST", "/v1/localize",
+                                             {{"Content-Type", "application/json"}}, "",
+                                             size_t{100} << 20)));
+    auto reply = connection.Read(5000);
+    ExpectError(reply, 413, "INVALID_ARGUMENT", "BODY_TOO_LARGE");
+    EXPECT_EQ(reply->Header("Connection"), "close");
+  }
+  // 413 for a chunked body that grows past the limit.
+  {
+    HttpConnection connection;
+    ASSERT_TRUE(connection.Connect(port_));
+    std::string chunked =
+        "POST /v1/localize HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+        "Transfer-Encoding: chunked\r\n\r\n";
+    ASSERT_TRUE(connection.Send(chunked));
+    const std::string chunk(1 << 20, 'a');
+    char size_line[32];
+    std::snprintf(size_line, sizeof(size_line), "%zx\r\n", chunk.size());
+    for (int i = 0; i < 6 && connection.Send(std::string(size_line) + chunk + "\r\n"); ++i) {
+    }
+    ExpectError(connection.Read(5000), 413, "INVALID_ARGUMENT", "BODY_TOO_LARGE");
+  }
+  // 431: headers over --max-header-bytes.
+  ExpectError(Fetch(port_, "GET", "/healthz", {{"X-Padding", std::string(10000, 'p')}}), 431,
+              "INVALID_ARGUMENT", "HEADERS_TOO_LARGE");
+
+  // 500 INTERNAL.
+  gated_->Fail(true);
+  ExpectError(PostJson(JsonBody()), 500, "INTERNAL", "");
+  gated_->Fail(false);
+
+  // 504 DEADLINE_EXCEEDED: the estimator is held past the request's own deadline.
+  gated_->Close();
+  json quick = Request();
+  quick["options"]["deadlineMs"] = 100;
+  ExpectError(PostJson(JsonBody(quick)), 504, "DEADLINE_EXCEEDED", "DEADLINE_EXCEEDED");
+  gated_->Open();
+  // ... and a deadline above the server's maximum is refused up front.
+  quick["options"]["deadlineMs"] = options_.max_deadline_ms + 1;
+  ExpectError(PostJson(JsonBody(quick)), 400, "INVALID_ARGUMENT", "FIELD_OUT_OF_RANGE",
+              "options.deadlineMs");
+
+  // The server is still fine after all of that.
+  v1::LocalizeResponse response;
+  ExpectLocalized(PostJson(JsonBody()), &response);
+}
+
+TEST_F(ServerTest, ApiKeys) {
+  Start({"key-alpha", "key-beta"});
+  const std::string body = JsonBody();
+  auto missing = PostJson(body);
+  ExpectError(missing, 401, "UNAUTHENTICATED", "API_KEY_INVALID");
+  EXPECT_EQ(missing->Header("WWW-Authenticate"), "Bearer realm=\"citypose\"");
+  EXPECT_THAT(missing->body, ::testing::Not(HasSubstr("key-")));
+  ExpectError(PostJson(body, {{"Authorization", "Bearer key-alph"}}), 401, "UNAUTHENTICATED",
+              "API_KEY_INVALID");
+  ExpectError(PostJson(body, {{"X-API-Key", "key-alpha-and-more"}}), 401, "UNAUTHENTICATED",
+              "API_KEY_INVALID");
+  ExpectError(Fetch(port_, "GET", "/v1/map"), 401, "UNAUTHENTICATED", "API_KEY_INVALID");
+  v1::LocalizeResponse response;
+  ExpectLocalized(PostJson(body, {{"Authorization", "Bearer key-alpha"}}), &response);
+  ExpectLocalized(PostJson(body, {{"X-API-Key", "key-beta"}}), &response);
+  // Probes and scrapers need no key.
+  EXPECT_EQ(Fetch(port_, "GET", "/healthz")->status, 200);
+  EXPECT_EQ(Fetch(port_, "GET", "/readyz")->status, 200);
+  EXPECT_EQ(Fetch(port_, "GET", "/metrics")->status, 200);
+}
+
+TEST_F(ServerTest, ExpectContinueAndKeepAlive) {
+  Start();
+  const std::string body = JsonBody();
+  HttpConnection connection;
+  ASSERT_TRUE(connection.Connect(port_));
+  ASSERT_TRUE(connection.Send(BuildRequest(
+      "POST", "/v1/localize", {{"Content-Type", "application/json"}, {"Expect", "100-continue"}},
+      "", body.size())));
+  auto interim = connection.Read(5000);
+  ASSERT_TRUE(interim);
+  EXPECT_EQ(interim->status, 100);
+  ASSERT_TRUE(connection.Send(body));
+  v1::LocalizeResponse response;
+  ExpectLocalized(connection.Read(), &response);
+  // The same connection serves more requests.
+  ASSERT_TRUE(connection.Send(BuildRequest("GET", "/healthz", {}, "")));
+  auto health = connection.Read(5000);
+  ASSERT_TRUE(health);
+  EXPECT_EQ(health->status, 200);
+  ASSERT_TRUE(connection.Send(BuildRequest("POST", "/v1/localize",
+                                           {{"Content-Type", "application/json"}}, body)));
+  ExpectLocalized(connection.Read(), &response);
+
+  // Refused from its headers: no "100 Continue", just the answer.
+  HttpConnection refused;
+  ASSERT_TRUE(refused.Connect(port_));
+  ASSERT_TRUE(refused.Send(BuildRequest(
+      "POST", "/v1/localize", {{"Content-Type", "application/json"}, {"Expect", "100-continue"}},
+      "", size_t{50} << 20)));
+  ExpectError(refused.Read(5000), 413, "INVALID_ARGUMENT", "BODY_TOO_LARGE");
+}
+
+TEST_F(ServerTest, QueueFullAnswers503WhileAcceptedRequestsSucceed) {
+  Start();  // 2 workers + 2 waiting
+  gated_->Close();
+  const std::string body = JsonBody();
+  std::vector<std::future<std::optional<HttpReply>>> accepted;
+  for (int i = 0; i < 4; ++i) {
+    accepted.push_back(std::async(std::launch::async, [&] { return PostJson(body); }));
+  }
+  ASSERT_TRUE(gated_->WaitEntered(2));
+  for (int i = 0; i < 200 && pool_->queue_depth() < 2; ++i) std::this_thread::sleep_for(10ms);
+  ASSERT_EQ(pool_->queue_depth(), 2u);
+  for (int i = 0; i < 3; ++i) {
+    auto refused = PostJson(body);
+    ExpectError(refused, 503, "UNAVAILABLE", "QUEUE_FULL");
+    EXPECT_EQ(refused->Header("Retry-After"), "1");
+  }
+  gated_->Open();
+  for (auto& f : accepted) {
+    v1::LocalizeResponse response;
+    ExpectLocalized(f.get(), &response);
+  }
+  auto metrics = Fetch(port_, "GET", "/metrics");
+  EXPECT_THAT(metrics->body, HasSubstr("citypose_rejected_requests_total{reason=\"queue_full\"} 3"));
+  EXPECT_THAT(metrics->body, HasSubstr("code=\"503\"} 3"));
+}
+
+TEST_F(ServerTest, ClientThatHangsUpMidUploadCostsNothing) {
+  Start();
+  const std::string body = JsonBody();
+  for (int i = 0; i < 5; ++i) {
+    HttpConnection connection;
+    ASSERT_TRUE(connection.Connect(port_));
+    ASSERT_TRUE(connection.Send(BuildRequest("POST", "/v1/localize",
+                                             {{"Content-Type", "application/json"}}, "",
+                                             body.size())));
+    ASSERT_TRUE(connection.Send(body.substr(0, body.size() / 3)));
+    connection.Close();
+  }
+  for (int i = 0; i < 200 && service_->counters().inflight_requests.load() > 0; ++i) {
+    std::this_thread::sleep_for(10ms);
+  }
+  EXPECT_EQ(service_->counters().inflight_requests.load(), 0);
+  EXPECT_EQ(gated_->entered(), 0);  // nothing reached a worker
+  EXPECT_EQ(pool_->queue_depth(), 0u);
+  v1::LocalizeResponse response;
+  ExpectLocalized(PostJson(body), &response);
+}
+
+TEST_F(ServerTest, ClientThatHangsUpMidEstimateCancelsIt) {
+  Start();
+  gated_->Close();
+  HttpConnection connection;
+  ASSERT_TRUE(connection.Connect(port_));
+  ASSERT_TRUE(connection.Send(
+      BuildRequest("POST", "/v1/localize", {{"Content-Type", "application/json"}}, JsonBody())));
+  ASSERT_TRUE(gated_->WaitEntered(1));
+  connection.Close();
+  // The estimator sees its cancellation flag and stops; the worker is free again.
+  EXPECT_TRUE(gated_->WaitCancelled(1, 5s));
+  EXPECT_TRUE(pool_->WaitIdle(5s));
+  gated_->Open();
+  v1::LocalizeResponse response;
+  ExpectLocalized(PostJson(JsonBody()), &response);
+}
+
+TEST_F(ServerTest, ShutdownDrainsInFlightRequests) {
+  Start();
+  gated_->Close();
+  HttpConnection connection;
+  ASSERT_TRUE(connection.Connect(port_));
+  ASSERT_TRUE(connection.Send(
+      BuildRequest("POST", "/v1/localize", {{"Content-Type", "application/json"}}, JsonBody())));
+  ASSERT_TRUE(gated_->WaitEntered(1));
+  // A request whose headers are in but whose body is still coming is in flight too.
+  HttpConnection slow;
+  ASSERT_TRUE(slow.Connect(port_));
+  const std::string body = JsonBody();
+  ASSERT_TRUE(slow.Send(BuildRequest("POST", "/v1/localize",
+                                     {{"Content-Type", "application/json"}}, "", body.size())));
+  ASSERT_TRUE(slow.Send(body.substr(0, 100)));
+  std::this_thread::sleep_for(100ms);
+
+  auto drained = std::async(std::launch::async, [&] { return http_->Shutdown(10s); });
+  std::this_thread::sleep_for(200ms);
+  EXPECT_TRUE(service_->draining());
+  EXPECT_FALSE(service_->ready());
+  HttpConnection late;
+  EXPECT_FALSE(late.Connect(port_) && late.Send(BuildRequest("GET", "/healthz", {}, "")) &&
+               late.Read(1000).has_value());  // no longer accepting
+  ASSERT_TRUE(slow.Send(body.substr(100)));
+  gated_->Open();
+  for (HttpConnection* c : {&connection, &slow}) {
+    auto reply = c->Read();
+    v1::LocalizeResponse response;
+    ExpectLocalized(reply, &response);
+    EXPECT_EQ(reply->Header("Connection"), "close");
+  }
+  EXPECT_TRUE(drained.get());
+}
+
+TEST_F(ServerTest, ShutdownCancelsWhatOutlivesTheDrain) {
+  Start();
+  gated_->Close();
+  HttpConnection connection;
+  ASSERT_TRUE(connection.Connect(port_));
+  ASSERT_TRUE(connection.Send(
+      BuildRequest("POST", "/v1/localize", {{"Content-Type", "application/json"}}, JsonBody())));
+  ASSERT_TRUE(gated_->WaitEntered(1));
+  const auto start = std::chrono::steady_clock::now();
+  EXPECT_FALSE(http_->Shutdown(300ms));
+  EXPECT_LT(std::chrono::steady_clock::now() - start, 3s);
+  EXPECT_TRUE(gated_->WaitCancelled(1, 5s));
+}
+
+}  // namespace
+}  // namespace citypose::server
