@@ -5,6 +5,9 @@
 #include <cmath>
 #include <utility>
 
+#include "core/estimate/facade_ray_cast.h"
+#include "core/map/city_map.h"
+
 namespace citypose {
 namespace {
 
@@ -107,16 +110,21 @@ Status ValidateLocalizeQuery(const LocalizeQuery& query) {
 
 StatusOr<LocalizeResult> Localize(const LocalizeQuery& query, const CityMap& map,
                                   const LocalizerOptions& options) {
-  // TODO(issue 4): query map.QueryNeighbourhood() for façades and pass a FacadeRayCast once
-  // core/map/city_map.h lands; until then the yaw stage has no façades and keeps the heading.
-  (void)map;
   std::string error;
   if (!options.IsValid(&error)) return InvalidArgumentError("localizer options: " + error);
   if (Status status = ValidateLocalizeQuery(query); !status.ok()) return status;
+  if (Status status = map.CheckCoverage(query.sensor.position); !status.ok()) return status;
 
   LocalizeResult result = SensorOnlyResult(query);
   StageClock clock(query, &result);
   clock.Mark("validate");
+
+  // The neighbourhood in ENU about the sensor position: the camera is at (0, 0, height).
+  if (Status status = clock.CheckBudget("map query"); !status.ok()) return status;
+  StatusOr<LocalMap> local = map.QueryNeighbourhood(query.sensor.position, options.map_radius_m);
+  if (!local.ok()) return local.status();
+  clock.Mark("map");
+  result.counters["facades"] = static_cast<double>(local->facades.size());
 
   if (Status status = clock.CheckBudget("line segments"); !status.ok()) return status;
   StatusOr<std::vector<LineSegment>> segments = DetectLineSegments(query.image, options.lines);
@@ -125,16 +133,20 @@ StatusOr<LocalizeResult> Localize(const LocalizeQuery& query, const CityMap& map
   result.counters["lineSegments"] = static_cast<double>(segments->size());
 
   if (Status status = clock.CheckBudget("orientation"); !status.ok()) return status;
-  const FacadeRayCast no_map;
+  FacadeRayCastOptions cast_options;
+  cast_options.max_distance_m = options.map_radius_m;
+  const FacadeRayCast cast =
+      local->facades.empty()
+          ? FacadeRayCast()
+          : MakeFacadeRayCast(*local, {0.0, 0.0, query.sensor.height_above_ground_m}, cast_options);
   StatusOr<OrientationEstimate> orientation = EstimateOrientation(
-      *segments, query.camera, query.sensor.world_from_cam, no_map, options.orientation);
+      *segments, query.camera, query.sensor.world_from_cam, cast, options.orientation);
   if (!orientation.ok()) return orientation.status();
   for (const auto& [stage, ms] : orientation->timings_ms) result.timings_ms.emplace_back(stage, ms);
   clock.Restart();
   result.counters["verticalCandidates"] = orientation->vertical.candidates;
   result.counters["verticalInliers"] = orientation->vertical.inliers;
   result.counters["horizontalCandidates"] = orientation->yaw.candidates;
-  result.counters["yawHypotheses"] = orientation->yaw.hypotheses;
   result.counters["yawInliers"] = orientation->yaw.inliers;
   result.counters["hypotheses"] = orientation->yaw.hypotheses;
 

@@ -7,23 +7,58 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "core/estimate/orientation.h"
 #include "core/geo/rotation.h"
+#include "core/map/city_map.h"
+#include "core/map/in_memory_tile_source.h"
 
 namespace citypose {
 namespace {
 
-// Localize() only reads the map through its reference; until core/map/city_map.h lands these
-// tests exercise the stages that run before the map is touched.
-const CityMap& NoMap() {
-  alignas(64) static const unsigned char kNever[64] = {};
-  return *reinterpret_cast<const CityMap*>(kNever);
+constexpr double kLat = 40.7203;
+constexpr double kLon = -73.9890;
+
+// A building from an ENU footprint (counter-clockwise) about (kLat, kLon).
+Building MakeBuilding(uint32_t index, const std::vector<Eigen::Vector2d>& footprint,
+                      double height_m) {
+  const LocalEnuFrame frame(kLat, kLon);
+  Building b;
+  b.index = index;
+  b.source_id = index + 1;
+  b.origin = BuildingOrigin::kSynthetic;
+  b.height_m = height_m;
+  Ring ring;
+  for (const Eigen::Vector2d& p : footprint) {
+    const Wgs84Point w = frame.Wgs84FromEnu({p.x(), p.y(), 0.0});
+    ring.push_back({w.lat, w.lon});
+  }
+  b.rings.push_back(ring);
+  return b;
 }
+
+// A block 20-40 m north of (kLat, kLon) and a smaller building to the north-east.
+std::vector<Building> Street() {
+  return {MakeBuilding(0, {{-40.0, 20.0}, {40.0, 20.0}, {40.0, 40.0}, {-40.0, 40.0}}, 20.0),
+          MakeBuilding(1, {{14.0, 4.0}, {24.0, 4.0}, {24.0, 14.0}, {14.0, 14.0}}, 12.0)};
+}
+
+const CityMap& TestMap() {
+  static const CityMap* map = [] {
+    StatusOr<std::shared_ptr<InMemoryTileSource>> source = InMemoryTileSource::Create(Street());
+    EXPECT_TRUE(source.ok()) << source.status().ToString();
+    StatusOr<CityMap> city = CityMap::Create(*source);
+    EXPECT_TRUE(city.ok()) << city.status().ToString();
+    return new CityMap(std::move(city).value());
+  }();
+  return *map;
+}
+
 
 LocalizeQuery ValidQuery() {
   LocalizeQuery query;
   query.image = cv::Mat(480, 640, CV_8UC3, cv::Scalar(90, 90, 90));
   query.camera = PinholeCamera::FromHorizontalFov(640, 480, 60.0);
-  query.sensor.position = {40.7203, -73.9890};
+  query.sensor.position = {kLat, kLon};
   query.sensor.world_from_cam = WorldFromCamFromHeadingPitchRoll({130.0, 5.0, -1.0});
   query.mode = EstimateMode::kOrientation;
   return query;
@@ -34,7 +69,7 @@ TEST(LocalizerTest, ValidQueryPasses) { EXPECT_TRUE(ValidateLocalizeQuery(ValidQ
 TEST(LocalizerTest, RejectsEmptyImage) {
   LocalizeQuery query = ValidQuery();
   query.image = cv::Mat();
-  EXPECT_EQ(Localize(query, NoMap(), {}).status().code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(Localize(query, TestMap(), {}).status().code(), StatusCode::kInvalidArgument);
 }
 
 TEST(LocalizerTest, RejectsIntrinsicsForAnotherImageSize) {
@@ -60,28 +95,30 @@ TEST(LocalizerTest, RejectsBadIntrinsicsAndPose) {
 TEST(LocalizerTest, RejectsInvalidOptions) {
   LocalizerOptions options;
   options.map_radius_m = -1.0;
-  EXPECT_EQ(Localize(ValidQuery(), NoMap(), options).status().code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(Localize(ValidQuery(), TestMap(), options).status().code(), StatusCode::kInvalidArgument);
 }
 
 TEST(LocalizerTest, HonoursCancellationAndDeadline) {
   LocalizeQuery query = ValidQuery();
   std::atomic<bool> cancelled{true};
   query.cancelled = &cancelled;
-  EXPECT_EQ(Localize(query, NoMap(), {}).status().code(), StatusCode::kCancelled);
+  EXPECT_EQ(Localize(query, TestMap(), {}).status().code(), StatusCode::kCancelled);
   query = ValidQuery();
   query.deadline = std::chrono::steady_clock::now() - std::chrono::seconds(1);
-  EXPECT_EQ(Localize(query, NoMap(), {}).status().code(), StatusCode::kDeadlineExceeded);
+  EXPECT_EQ(Localize(query, TestMap(), {}).status().code(), StatusCode::kDeadlineExceeded);
 }
 
 TEST(LocalizerTest, BlankPhotoKeepsTheSensorPoseAndSaysWhy) {
   LocalizeQuery query = ValidQuery();
-  StatusOr<LocalizeResult> result = Localize(query, NoMap(), {});
+  StatusOr<LocalizeResult> result = Localize(query, TestMap(), {});
   ASSERT_TRUE(result.ok()) << result.status().ToString();
   EXPECT_EQ(result->status, LocalizeStatus::kSensorOnly);
   EXPECT_TRUE(result->world_from_cam.isApprox(query.sensor.world_from_cam));
   EXPECT_NE(result->message.find("too few"), std::string::npos) << result->message;
-  ASSERT_GE(result->timings_ms.size(), 3u);
-  EXPECT_EQ(result->timings_ms[1].first, "lines");
+  ASSERT_GE(result->timings_ms.size(), 4u);
+  EXPECT_EQ(result->timings_ms[0].first, "validate");
+  EXPECT_EQ(result->timings_ms[1].first, "map");
+  EXPECT_EQ(result->timings_ms[2].first, "lines");
 }
 
 // A synthetic photo of a grid of vertical and horizontal bars seen with pitch and roll errors:
@@ -97,7 +134,7 @@ TEST(LocalizerTest, CorrectsPitchAndRollFromAPhoto) {
   for (int x = 40; x < 640; x += 60) {
     cv::rectangle(query.image, cv::Rect(x, 30, 12, 420), cv::Scalar(220, 220, 220), cv::FILLED);
   }
-  StatusOr<LocalizeResult> result = Localize(query, NoMap(), {});
+  StatusOr<LocalizeResult> result = Localize(query, TestMap(), {});
   ASSERT_TRUE(result.ok()) << result.status().ToString();
   EXPECT_EQ(result->status, LocalizeStatus::kOrientationOnly) << result->message;
   const Eigen::Vector3d up = result->world_from_cam.transpose() * Eigen::Vector3d::UnitZ();
@@ -106,6 +143,59 @@ TEST(LocalizerTest, CorrectsPitchAndRollFromAPhoto) {
   EXPECT_NE(result->message.find("translation is not implemented"), std::string::npos)
       << result->message;
   EXPECT_GT(result->counters.at("verticalInliers"), 10);
+}
+
+TEST(LocalizerTest, NoCoverageIsAFailedPrecondition) {
+  LocalizeQuery query = ValidQuery();
+  query.sensor.position = {kLat + 0.05, kLon};  // 5.5 km north
+  StatusOr<LocalizeResult> result = Localize(query, TestMap(), {});
+  EXPECT_EQ(result.status().code(), StatusCode::kFailedPrecondition);
+}
+
+// Draws the visible edges of the street's buildings (window grid, storey bands, wall edges)
+// as seen from `pose`: a synthetic photo whose lines LSD finds.
+cv::Mat DrawStreet(const CameraPose& pose, const PinholeCamera& camera) {
+  cv::Mat image(camera.height, camera.width, CV_8UC3, cv::Scalar(70, 70, 70));
+  auto draw = [&](const Eigen::Vector3d& p, const Eigen::Vector3d& q) {
+    const Eigen::Vector3d a = pose.CamFromWorld(p);
+    const Eigen::Vector3d b = pose.CamFromWorld(q);
+    if (a.z() < 1.0 || b.z() < 1.0) return;
+    const Eigen::Vector2d u = *camera.Project(a);
+    const Eigen::Vector2d v = *camera.Project(b);
+    // cv::line takes pixel centres at integers with shift bits for sub-pixel precision.
+    constexpr int kShift = 4;
+    auto pt = [](const Eigen::Vector2d& x) {
+      return cv::Point(static_cast<int>(std::lround(x.x() * (1 << kShift))),
+                       static_cast<int>(std::lround(x.y() * (1 << kShift))));
+    };
+    cv::line(image, pt(u), pt(v), cv::Scalar(230, 230, 230), 3, cv::LINE_AA, kShift);
+  };
+  // South wall of the block (y = 20), west wall of the small building (x = 14).
+  for (double x = -38.0; x <= 38.0; x += 4.0) draw({x, 20.0, 0.5}, {x, 20.0, 19.5});
+  for (double z = 3.0; z < 20.0; z += 3.0) draw({-39.0, 20.0, z}, {39.0, 20.0, z});
+  for (double y = 4.5; y <= 13.5; y += 3.0) draw({14.0, y, 0.5}, {14.0, y, 11.5});
+  for (double z = 2.0; z < 12.0; z += 2.5) draw({14.0, 4.2, z}, {14.0, 13.8, z});
+  return image;
+}
+
+TEST(LocalizerTest, CorrectsTheHeadingFromTheMapsFacades) {
+  PinholeCamera camera = PinholeCamera::FromHorizontalFov(1024, 768, 65.0);
+  CameraPose truth;
+  truth.world_from_cam = WorldFromCamFromHeadingPitchRoll({28.0, 9.0, 1.0});
+  truth.cam_in_world = {0.0, 0.0, kDefaultCameraHeightM};
+  LocalizeQuery query = ValidQuery();
+  query.camera = camera;
+  query.image = DrawStreet(truth, camera);
+  for (double heading_error : {-25.0, 0.0, 18.0}) {
+    query.sensor.world_from_cam =
+        WorldFromCamFromHeadingPitchRoll({28.0 + heading_error, 11.5, -1.5});
+    StatusOr<LocalizeResult> result = Localize(query, TestMap(), {});
+    ASSERT_TRUE(result.ok()) << result.status().ToString();
+    EXPECT_EQ(result->status, LocalizeStatus::kOrientationOnly) << result->message;
+    EXPECT_GT(result->counters.at("yawInliers"), 5) << result->message;
+    EXPECT_LT(RotationAngleBetweenDeg(result->world_from_cam, truth.world_from_cam), 0.3)
+        << "heading error " << heading_error << ": " << result->message;
+  }
 }
 
 }  // namespace
