@@ -881,7 +881,8 @@ class SegmentGrid {
 
 class GroundFields {
  public:
-  static constexpr double kReach = 1.5;  // beyond the asphalt edge: plain sidewalk
+  static constexpr double kReach = 1.5;          // beyond the asphalt edge: plain sidewalk
+  static constexpr double kSidewalkReach = 8.0;  // slab joints follow the street this far
   static constexpr double kWallReach = 4.0;
 
   GroundFields(const SceneGeometry& g, const Vec2& centre, double radius_m)
@@ -891,7 +892,7 @@ class GroundFields {
     for (const StreetPolyline& s : g.model().streets) {
       if (!s.carriageway) continue;
       for (size_t i = 0; i + 1 < s.points.size(); ++i) {
-        roads_.Add(s.points[i], s.points[i + 1], s.half_width_m, s.half_width_m + kReach);
+        roads_.Add(s.points[i], s.points[i + 1], s.half_width_m, s.half_width_m + kSidewalkReach);
         if (s.half_width_m >= 4.0) centres_.Add(s.points[i], s.points[i + 1], 0.0, 0.5);
       }
     }
@@ -902,10 +903,19 @@ class GroundFields {
   }
 
   // Signed distance to the asphalt edge (negative on the road), clamped to kReach.
-  double Edge(const Vec2& p) const {
-    double e = kReach;
+  // *along / *across: coordinates of p along the nearest carriageway segment and away from its
+  // curb (sidewalk slabs are laid out by them); NaN when no road is near.
+  double Edge(const Vec2& p, double* along, double* across) const {
+    double e = kReach, best = 1e18;
+    *along = *across = std::numeric_limits<double>::quiet_NaN();
     roads_.ForEach(p, [&](const SegmentGrid::Item& it) {
-      e = std::min(e, PointSegmentDistance(p, it.a, it.b) - it.value);
+      const double d = PointSegmentDistance(p, it.a, it.b) - it.value;
+      e = std::min(e, d);
+      if (d < best) {
+        best = d;
+        *along = (p - it.a).dot((it.b - it.a).normalized());
+        *across = d;
+      }
     });
     return e;
   }
@@ -1194,9 +1204,10 @@ class Shader {
     const double grazing = std::max(0.03, std::abs(d.normalized().z()));
     const double fp = dist / cam_.fx / grazing;  // metres per pixel along the view
     double edge = GroundFields::kReach, centre = 0.5, wall = GroundFields::kWallReach;
+    double along = std::numeric_limits<double>::quiet_NaN(), across = along;
     if (ground_ != nullptr) {
       const Vec2 p(x, y);
-      edge = ground_->Edge(p);
+      edge = ground_->Edge(p, &along, &across);
       centre = ground_->Centre(p);
       wall = ground_->Wall(p);
     }
@@ -1213,6 +1224,16 @@ class Shader {
     const double hf = 0.5 * fp;
     // Road surface, curb top (light), gutter (dark), then sidewalk.
     const double road = IntervalCoverage(edge, hf, -1e9, 0.0);
+    if (std::isfinite(along) && across > 0.18) {
+      // Concrete slabs, 1.5 m square, aligned with the street and its curb.
+      const double joints = std::max(PulseCoverage(along, hf, 0.0, 1.5, 0.025, -1),
+                                     PulseCoverage(across, hf, 0.18, 1.5, 0.025, -1));
+      const float slab = Unit(Hash(l_.seed, static_cast<uint32_t>(std::floor(along / 1.5) + 100000),
+                                   static_cast<uint32_t>(std::floor(across / 1.5))));
+      const float var =
+          static_cast<float>(std::clamp(1.0 - hf / 0.5, 0.0, 1.0)) * (slab - 0.5f) * 0.12f;
+      sidewalk = Mix(sidewalk * (1.0f + var), sidewalk * 0.72f, joints);
+    }
     Rgb c = Mix(sidewalk, asphalt, road);
     c = Mix(c, l_.sidewalk * 1.12f, IntervalCoverage(edge, hf, 0.0, 0.18));
     c = Mix(c, l_.asphalt * 0.7f, IntervalCoverage(edge, hf, -0.35, 0.0) * 0.6);
