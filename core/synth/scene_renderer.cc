@@ -1104,7 +1104,7 @@ class Shader {
         c = Trunk(f);
         break;
       case Kind::kCrown:
-        c = Crown(f);
+        c = Crown(f, rays_.c + static_cast<double>(f.depth) * d, dist / cam_.fx);
         break;
       case Kind::kPerson:
         c = Person(f);
@@ -1429,7 +1429,17 @@ class Shader {
         glass = Mix(glass, st.frame, m * glass_cov);
       }
       c = Mix(c, st.frame * (st.material == Material::kGlass ? 1.0f : 0.95f), frame_cov);
-      const Rgb lit_glass = glass * (0.7f + 0.6f * l_.ambient);
+      // Windows sit in a recess: the reveal shades the top and the sun-facing side of the pane.
+      float reveal = 1.0f;
+      if (st.material != Material::kGlass) {
+        const double depth_m = 0.12;
+        const double top = IntervalCoverage(glass_v * st.win_h, hz, -1.0, depth_m * 1.4);
+        const double side_u = glass_u * st.win_w;
+        const double side = IntervalCoverage(side_u, hu, -1.0, depth_m) * 0.5 +
+                            IntervalCoverage(st.win_w - side_u, hu, -1.0, depth_m) * 0.3;
+        reveal = static_cast<float>(1.0 - 0.45 * std::min(1.0, top + side));
+      }
+      const Rgb lit_glass = glass * ((0.7f + 0.6f * l_.ambient) * reveal);
       const Rgb lit_c = Lit(c, n, ao);
       return Mix(lit_c, lit_glass, glass_cov);
     }
@@ -1443,7 +1453,7 @@ class Shader {
     return Lit(c, Vec3(f.nx, f.ny, f.nz), 0.8f);
   }
 
-  Rgb Crown(const Fragment& f) const {
+  Rgb Crown(const Fragment& f, const Vec3& hit, double footprint_m) const {
     const TreeObject& t = TreeAt(f.id);
     const float hue = Unit(Hash(t.seed, 5));
     Rgb c = Mix(Rgb(0.24f, 0.37f, 0.11f), Rgb(0.4f, 0.5f, 0.2f), hue);
@@ -1454,7 +1464,10 @@ class Shader {
       const double py = (1.0 - f.v) * 0.5 * p.levels[0].rows;
       c = Mix(c, FromCv(SamplePatch(p, px, py, 1.0)), 0.7);
     }
-    const float leaf = 0.7f + 1.1f * (f.u - 0.4f);
+    // Leaf-scale flicker (about 10 cm), faded out where a pixel covers many leaves.
+    const float fade = static_cast<float>(std::clamp(1.0 - (footprint_m - 0.02) / 0.08, 0.0, 1.0));
+    const float fine = fade > 0 ? Fbm3(hit * 9.0, 2, t.seed + 17) : 0.5f;
+    const float leaf = (0.7f + 1.1f * (f.u - 0.4f)) * (1.0f + fade * 0.9f * (fine - 0.5f));
     // Self-shadowing: the underside and the far side of the crown are darker.
     const float under = 0.7f + 0.3f * std::clamp(0.5f + 0.5f * f.v, 0.0f, 1.0f);
     // Leaves pass some light through: a floor under the lighting keeps shaded crowns green.
