@@ -25,3 +25,11 @@ add_dependencies(integration_server_process_test citypose-server)
 citypose_set_warnings(integration_server_process_test)
 gtest_discover_tests(integration_server_process_test TEST_PREFIX "integration/server_process_test."
                      DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 180)
+
+# citypose-loadgen: the bounded load run of tests/load/run_load.sh (not a ctest: it needs a
+# running server and minutes of CPU).
+add_executable(citypose-loadgen ${CMAKE_CURRENT_SOURCE_DIR}/load/localize_load.cc)
+target_link_libraries(citypose-loadgen PRIVATE citypose_test_http nlohmann_json::nlohmann_json
+                                               opencv_imgcodecs opencv_imgproc
+                                               Threads::Threads)
+citypose_set_warnings(citypose-loadgen)

@@ -9,11 +9,14 @@
 
 #include <condition_variable>
 #include <filesystem>
+#include <fstream>
 #include <future>
 #include <nlohmann/json.hpp>
 #include <thread>
 
 #include "citypose/v1/localize.pb.h"
+#include "core/map/map_pack.h"
+#include "proto/map_file.h"
 #include "proto/localize_codec.h"
 #include "server/city_map_backend.h"
 #include "server/http_server.h"
@@ -623,6 +626,47 @@ TEST_F(ServerTest, ShutdownCancelsWhatOutlivesTheDrain) {
   EXPECT_FALSE(http_->Shutdown(300ms));
   EXPECT_LT(std::chrono::steady_clock::now() - start, 3s);
   EXPECT_TRUE(gated_->WaitCancelled(1, 5s));
+}
+
+TEST(ServerMapPackTest, AMapPackServesTheSameCity) {
+  const std::string osm = ::testing::TempDir() + "/citypose_pack_city.osm";
+  const std::string pack = ::testing::TempDir() + "/citypose_pack_city.cpmap";
+  citypose::testing::WriteTestCityOsm(osm);
+  auto imported = ImportMapFile(osm, ImportOptions{});
+  ASSERT_TRUE(imported.ok()) << imported.status().ToString();
+  ASSERT_TRUE(WriteMapPack(pack, imported->buildings).ok());
+  auto backend = CityMapBackend::Load(pack, {});
+  ASSERT_TRUE(backend.ok()) << backend.status().ToString();
+  EXPECT_EQ((*backend)->map_info().buildings, 9u);
+
+  ServerOptions options;
+  options.listen_address = "127.0.0.1";
+  options.port = 0;
+  options.workers = 1;
+  options.access_log = false;
+  Metrics metrics;
+  WorkerPool pool(options.workers, options.queue_capacity);
+  Service service(options, backend->get(), &pool, &metrics, ApiKeys());
+  HttpServer http(options, &service, &metrics);
+  ASSERT_TRUE(http.Start().ok());
+  auto buildings = Fetch(http.port(), "GET", "/v1/buildings?lat=47.0&lon=8.0&radiusM=200");
+  ASSERT_TRUE(buildings);
+  EXPECT_EQ(json::parse(buildings->body)["features"].size(), 9u);
+  auto map = Fetch(http.port(), "GET", "/v1/map");
+  ASSERT_TRUE(map);
+  EXPECT_GT(json::parse(map->body)["cache"]["misses"].get<int>(), 0);  // tiles read from the pack
+  EXPECT_TRUE(http.Shutdown(1s));
+  pool.Shutdown();
+
+  // A damaged pack is refused at load.
+  std::string bytes;
+  {
+    std::ifstream in(pack, std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  bytes.resize(bytes.size() / 2);
+  std::ofstream(pack, std::ios::binary | std::ios::trunc) << bytes;
+  EXPECT_FALSE(CityMapBackend::Load(pack, {}).ok());
 }
 
 }  // namespace
