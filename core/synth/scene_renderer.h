@@ -50,8 +50,10 @@ struct PhotometricOptions {
   double blur_sigma_min_px = 0.45;  // optics + demosaicing
   double blur_sigma_max_px = 1.1;
   double motion_blur_probability = 0.15;
-  double read_noise = 0.006;  // std. dev. in linear [0, 1] units
-  double shot_noise = 0.012;  // std. dev. = sqrt(shot_noise * signal) ... scaled, see .cc
+  // Sensor noise in linear [0, 1] units: std. dev. sqrt(read^2 + shot^2 * signal), so bright
+  // areas get the signal-dependent (photon) part and dark areas the read-out floor.
+  double read_noise = 0.006;
+  double shot_noise = 0.012;
   int jpeg_quality_min = 72;
   int jpeg_quality_max = 94;
   bool IsValid(std::string* error) const;
@@ -62,7 +64,9 @@ struct RenderOptions {
   double near_m = 0.05;
   bool shade = true;         // false: geometry and labels only (camera sampling, overlays)
   bool draw_objects = true;  // trees and clutter (map trees and scene objects)
-  // Probability that a building uses a photo texture when a TextureLibrary is given.
+  // Probability that a building takes its wall material and window panes from photos when a
+  // TextureLibrary is given (its window layout, and so the label, stays procedural); sky and
+  // vegetation use the photos whenever they are given.
   double photo_facade_probability = 0.75;
   PhotometricOptions photometric;
   bool IsValid(std::string* error) const;
