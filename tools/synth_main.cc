@@ -44,6 +44,13 @@ double ThreadCpuMs() {
   return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
 }
 
+// "0.3", not "0.29999999999999999", in --help.
+std::string Fmt(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%g", v);
+  return buf;
+}
+
 json Orientation(const HeadingPitchRoll& hpr) {
   return {{"headingDeg", hpr.heading_deg}, {"pitchDeg", hpr.pitch_deg}, {"rollDeg", hpr.roll_deg}};
 }
@@ -81,6 +88,7 @@ json SceneJson(const SampledView& v, const LocalEnuFrame& frame, const SensorNoi
       {"sensorPositionErrorM", v.sensor_position_error_m},
       {"sensorRotationErrorDeg", v.sensor_rotation_error_deg},
       {"facadeFraction", v.facade_fraction},
+      {"visibleCorners", v.visible_corners},
       {"enuOrigin", {{"latitude", frame.origin().lat}, {"longitude", frame.origin().lon}}},
       {"truthEnuM", {v.truth.cam_in_world.x(), v.truth.cam_in_world.y(), v.truth.cam_in_world.z()}},
       {"trees", v.objects.trees.size()},
@@ -117,45 +125,59 @@ int Run(int argc, char** argv) {
   ClutterOptions clutter;
   RenderOptions render;
   po::options_description desc("citypose-synth options");
-  desc.add_options()("help,h", "this help")("map", po::value(&map_path)->required(),
-                                            "OSM map file (.osm, .osm.pbf)")(
-      "count", po::value(&count)->default_value(count), "number of scenes")(
-      "seed", po::value(&seed)->default_value(seed), "random seed (scenes are deterministic)")(
-      "out", po::value(&out_dir)->required(), "output directory (created)")(
-      "textures", po::value(&textures_dir),
-      "LabelMeFacade directory: photo textures from its train split (train.txt)")(
-      "overlay", po::bool_switch(&overlay), "also write NAME_overlay.jpg (truth outline)")(
-      "contact-sheet", po::value(&contact_sheet), "write a 4x3 grid of the first 12 overlays")(
-      "prefix", po::value(&prefix)->default_value("scene"), "scene file name prefix")(
-      "no-clutter", po::bool_switch(&no_clutter), "no trees, people or cars")(
-      "no-photometric", po::bool_switch(&no_photometric), "no exposure/blur/noise stage")(
-      "position-error-mean",
-      po::value(&noise.position_error_mean_m)->default_value(noise.position_error_mean_m),
-      "sensor position error mean (m)")(
-      "position-error-max",
-      po::value(&noise.position_error_max_m)->default_value(noise.position_error_max_m),
-      "sensor position error max (m)")(
-      "heading-error-sigma",
-      po::value(&noise.heading_error_sigma_deg)->default_value(noise.heading_error_sigma_deg),
-      "sensor heading error sigma (deg)")(
-      "heading-error-max",
-      po::value(&noise.heading_error_max_deg)->default_value(noise.heading_error_max_deg),
-      "sensor heading error max (deg)")(
-      "tilt-error-sigma",
-      po::value(&noise.tilt_error_sigma_deg)->default_value(noise.tilt_error_sigma_deg),
-      "sensor pitch/roll error sigma (deg)")(
-      "min-facade",
+  // One statement per option: a chained add_options() call is unreadable once formatted.
+  auto add = desc.add_options();
+  add("help,h", "this help");
+  add("map", po::value(&map_path)->required(), "OSM map file (.osm, .osm.pbf)");
+  add("count", po::value(&count)->default_value(count), "number of scenes");
+  add("seed", po::value(&seed)->default_value(seed), "random seed (scenes are deterministic)");
+  add("out", po::value(&out_dir)->required(), "output directory (created)");
+  add("textures", po::value(&textures_dir),
+      "LabelMeFacade directory: photo textures from its train split (train.txt)");
+  add("overlay", po::bool_switch(&overlay), "also write NAME_overlay.jpg (truth outline)");
+  add("contact-sheet", po::value(&contact_sheet), "write a 4x3 grid of the first 12 overlays");
+  add("prefix", po::value(&prefix)->default_value("scene"), "scene file name prefix");
+  add("no-clutter", po::bool_switch(&no_clutter), "no trees, people, cars or poles");
+  add("no-photometric", po::bool_switch(&no_photometric), "no exposure/blur/noise stage");
+  add("position-error-mean",
+      po::value(&noise.position_error_mean_m)
+          ->default_value(noise.position_error_mean_m, Fmt(noise.position_error_mean_m)),
+      "sensor position error, mean (m)");
+  add("position-error-max",
+      po::value(&noise.position_error_max_m)
+          ->default_value(noise.position_error_max_m, Fmt(noise.position_error_max_m)),
+      "sensor position error, max (m)");
+  add("heading-error-sigma",
+      po::value(&noise.heading_error_sigma_deg)
+          ->default_value(noise.heading_error_sigma_deg, Fmt(noise.heading_error_sigma_deg)),
+      "sensor heading error, sigma (deg)");
+  add("heading-error-max",
+      po::value(&noise.heading_error_max_deg)
+          ->default_value(noise.heading_error_max_deg, Fmt(noise.heading_error_max_deg)),
+      "sensor heading error, max (deg)");
+  add("tilt-error-sigma",
+      po::value(&noise.tilt_error_sigma_deg)
+          ->default_value(noise.tilt_error_sigma_deg, Fmt(noise.tilt_error_sigma_deg)),
+      "sensor pitch/roll error, sigma (deg)");
+  add("min-facade",
       po::value(&camera_options.min_facade_fraction)
-          ->default_value(camera_options.min_facade_fraction),
-      "minimum visible façade share")(
-      "width", po::value(&camera_options.long_side_px)->default_value(camera_options.long_side_px),
-      "long image side (px)")(
-      "height",
+          ->default_value(camera_options.min_facade_fraction,
+                          Fmt(camera_options.min_facade_fraction)),
+      "minimum visible facade share of the image");
+  add("min-corners",
+      po::value(&camera_options.min_visible_corners)
+          ->default_value(camera_options.min_visible_corners),
+      "minimum visible building corners");
+  add("width", po::value(&camera_options.long_side_px)->default_value(camera_options.long_side_px),
+      "long image side (px)");
+  add("height",
       po::value(&camera_options.short_side_px)->default_value(camera_options.short_side_px),
-      "short image side (px)")("portrait-probability",
-                               po::value(&camera_options.portrait_probability)
-                                   ->default_value(camera_options.portrait_probability),
-                               "share of portrait images");
+      "short image side (px)");
+  add("portrait-probability",
+      po::value(&camera_options.portrait_probability)
+          ->default_value(camera_options.portrait_probability,
+                          Fmt(camera_options.portrait_probability)),
+      "share of portrait images");
   po::variables_map vm;
   try {
     po::store(po::parse_command_line(argc, argv, desc), vm);

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <vector>
 
@@ -61,6 +62,38 @@ double TruncatedNormal(Rng& rng, double sigma, double max) {
     if (std::abs(v) <= max) return v;
   }
   return 0.0;
+}
+
+// Vertical wall edges (one per ring vertex: the start of each wall) of which at least a third
+// of the samples up the edge are in the image and not hidden behind other model surfaces, by
+// the acceptance render's depth.
+int CountVisibleCorners(const SceneGeometry& g, const CameraPose& pose, const PinholeCamera& cam,
+                        const cv::Mat& depth) {
+  int corners = 0;
+  constexpr int kSamples = 6;
+  for (uint32_t wi : g.WallsNear(pose.cam_in_world.head<2>(), 200.0)) {
+    const SceneWall& w = g.walls()[wi];
+    int visible = 0;
+    for (int k = 0; k < kSamples; ++k) {
+      const double z = w.z0 + (w.z1 - w.z0) * (k + 0.5) / kSamples;
+      const Vec3 x = pose.CamFromWorld(Vec3(w.a.x(), w.a.y(), z));
+      const auto px = cam.Project(x, 0.1);
+      if (!px || !cam.InImage(*px)) continue;
+      const int u = static_cast<int>(std::lround(px->x())),
+                v = static_cast<int>(std::lround(px->y()));
+      float nearest = std::numeric_limits<float>::infinity();
+      for (int dy = -1; dy <= 1; ++dy) {
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int uu = std::clamp(u + dx, 0, cam.width - 1),
+                    vv = std::clamp(v + dy, 0, cam.height - 1);
+          nearest = std::min(nearest, depth.at<float>(vv, uu));
+        }
+      }
+      if (x.z() <= nearest * 1.05 + 0.5) ++visible;
+    }
+    if (visible * 3 >= kSamples) ++corners;
+  }
+  return corners;
 }
 
 double HeadingOf(const Vec2& v) { return WrapDeg360(RadToDeg(std::atan2(v.x(), v.y()))); }
@@ -222,6 +255,7 @@ bool CameraSamplerOptions::IsValid(std::string* error) const {
     return fail("bad façade fraction range");
   }
   if (!(min_median_facade_depth_m >= 0)) return fail("bad façade depth");
+  if (min_visible_corners < 0) return fail("min_visible_corners must be >= 0");
   if (check_width_px < 16 || check_width_px > long_side_px) return fail("bad check width");
   if (max_attempts < 1) return fail("max_attempts must be >= 1");
   return true;
@@ -340,6 +374,8 @@ StatusOr<SampledView> SampleView(const SceneGeometry& geometry, const CameraSamp
     }
     std::nth_element(depths.begin(), depths.begin() + depths.size() / 2, depths.end());
     if (depths[depths.size() / 2] < co.min_median_facade_depth_m) continue;
+    view.visible_corners = CountVisibleCorners(geometry, view.truth, small, r->depth);
+    if (view.visible_corners < co.min_visible_corners) continue;
     view.attempts = attempt;
 
     // The phone's sensor pose.

@@ -37,6 +37,9 @@ struct CameraSamplerOptions {
   double min_facade_fraction = 0.3;
   double max_facade_fraction = 0.92;
   double min_median_facade_depth_m = 6.0;
+  // Building corners (vertical wall edges) visible over at least a third of their height: the
+  // paper's translation step needs them, and real street photos nearly always show some.
+  int min_visible_corners = 1;
   int check_width_px = 128;  // resolution of the acceptance render (long side)
   int max_attempts = 500;
   bool IsValid(std::string* error) const;
@@ -77,6 +80,7 @@ struct SampledView {
   double sensor_position_error_m = 0.0;
   double sensor_rotation_error_deg = 0.0;  // angle of R_sensor^T R_truth
   double facade_fraction = 0.0;
+  int visible_corners = 0;
   int attempts = 0;
   SceneObjects objects;
 };

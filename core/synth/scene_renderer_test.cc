@@ -277,6 +277,7 @@ TEST(CameraSamplerTest, CamerasStandOnStreetsClearOfBuildingsWithPhoneIntrinsics
     EXPECT_LE(v->truth_hpr.pitch_deg, 15);
     EXPECT_LE(std::abs(v->truth_hpr.roll_deg), 3);
     EXPECT_GE(v->facade_fraction, co.min_facade_fraction);
+    EXPECT_GE(v->visible_corners, co.min_visible_corners);
     const HeadingPitchRoll back = HeadingPitchRollFromWorldFromCam(v->truth.world_from_cam);
     EXPECT_NEAR(WrapDeg180(back.heading_deg - v->truth_hpr.heading_deg), 0, 1e-9);
     EXPECT_LE(v->sensor_position_error_m, noise.position_error_max_m);
