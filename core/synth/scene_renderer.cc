@@ -800,8 +800,8 @@ class GeometryPass {
 std::vector<uint32_t> CandidateWalls(const SceneGeometry& g, const CameraPose& pose,
                                      double max_distance) {
   std::vector<uint32_t> walls = g.WallsNear(pose.cam_in_world.head<2>(), max_distance);
-  // Near walls first: later, farther walls then fail the depth test early (less shading work
-  // is not the point, the point is fewer writes).
+  // Near walls first, so farther ones mostly fail the depth test instead of overwriting
+  // fragments (shading is deferred either way).
   const Vec2 c = pose.cam_in_world.head<2>();
   std::vector<std::pair<double, uint32_t>> by_distance;
   by_distance.reserve(walls.size());
