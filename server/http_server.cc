@@ -264,9 +264,10 @@ class Session : public std::enable_shared_from_this<Session> {
     ReadNext();
   }
 
-  void Abandon(beast::error_code) {
-    // 499: nginx's "client closed request"; 408 when it stalled past the timeout.
-    EndRequest(status_ != 0 ? status_ : 499);
+  // The request ends without a response: the client hung up (logged as 499, nginx's "client
+  // closed request") or stalled past the body timeout (408). Nothing was queued for it.
+  void Abandon(beast::error_code ec) {
+    EndRequest(status_ != 0 ? status_ : ec == beast::error::timeout ? 408 : 499);
     Close();
   }
 

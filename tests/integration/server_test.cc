@@ -514,6 +514,39 @@ TEST_F(ServerTest, ExpectContinueAndKeepAlive) {
   ExpectError(refused.Read(5000), 413, "INVALID_ARGUMENT", "BODY_TOO_LARGE");
 }
 
+TEST_F(ServerTest, TimeoutsCloseStalledConnections) {
+  options_.idle_timeout = 300ms;
+  options_.header_timeout = 300ms;
+  options_.body_timeout = 300ms;
+  Start();
+  // Idle: connected, never sends a byte.
+  HttpConnection idle;
+  ASSERT_TRUE(idle.Connect(port_));
+  EXPECT_TRUE(idle.WaitForClose(3000));
+  // Slow headers (slowloris): the header timeout runs from the first byte.
+  HttpConnection slow_headers;
+  ASSERT_TRUE(slow_headers.Connect(port_));
+  ASSERT_TRUE(slow_headers.Send("GET /healthz HTTP/1.1\r\nHost: x\r\n"));
+  EXPECT_TRUE(slow_headers.WaitForClose(3000));
+  // Slow body: headers complete, the body stalls.
+  HttpConnection slow_body;
+  ASSERT_TRUE(slow_body.Connect(port_));
+  ASSERT_TRUE(slow_body.Send(BuildRequest("POST", "/v1/localize",
+                                          {{"Content-Type", "application/json"}}, "", 1000)));
+  ASSERT_TRUE(slow_body.Send("{\"sensor\":"));
+  EXPECT_TRUE(slow_body.WaitForClose(3000));
+  // A keep-alive connection that goes quiet after a request is closed after the idle time.
+  HttpConnection keep;
+  ASSERT_TRUE(keep.Connect(port_));
+  ASSERT_TRUE(keep.Send(BuildRequest("GET", "/healthz", {}, "")));
+  ASSERT_TRUE(keep.Read(3000).has_value());
+  EXPECT_TRUE(keep.WaitForClose(3000));
+  EXPECT_EQ(gated_->entered(), 0);
+  auto metrics = Fetch(port_, "GET", "/metrics");
+  ASSERT_TRUE(metrics);
+  EXPECT_THAT(metrics->body, HasSubstr("route=\"/v1/localize\",method=\"POST\",code=\"408\"} 1"));
+}
+
 TEST_F(ServerTest, QueueFullAnswers503WhileAcceptedRequestsSucceed) {
   Start();  // 2 workers + 2 waiting
   gated_->Close();
