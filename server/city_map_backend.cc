@@ -21,6 +21,11 @@ bool LooksLikeMapPack(const std::string& path) {
 StatusOr<std::unique_ptr<CityMapBackend>> CityMapBackend::FromSource(
     std::shared_ptr<const TileSource> source, std::string name,
     const CityMapBackendOptions& options) {
+  // Invalid estimator options are the operator's mistake, not the client's: refuse to start
+  // rather than answer every request with an error.
+  if (std::string why; !options.localizer.IsValid(&why)) {
+    return InvalidArgumentError("estimator options: " + why);
+  }
   CityMapOptions map_options;
   map_options.cache.max_bytes = options.cache_bytes;
   StatusOr<CityMap> map = CityMap::Create(std::move(source), map_options);
