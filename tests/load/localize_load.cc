@@ -105,8 +105,21 @@ int main(int argc, char** argv) {
             {"longitude", citypose::testing::kCenterLon + 0.0001 * (i % 4 - 1.5)},
             {"orientation", {{"headingDeg", 45.0 * i}, {"pitchDeg", 3.0}, {"rollDeg", -1.0}}}}}};
       std::ofstream(name + ".json") << json{{"request", request}}.dump(2);
+      // Sensor-like noise makes the JPEG phone-sized (hundreds of KB), so the upload and the
+      // decode cost what they cost for real photos.
+      const std::string clean = citypose::testing::TestPhoto(1024 - 16 * i, 768, ".png");
+      cv::Mat image = cv::imdecode(cv::Mat(1, static_cast<int>(clean.size()), CV_8UC1,
+                                           const_cast<char*>(clean.data())),
+                                   cv::IMREAD_COLOR);
+      cv::Mat noise(image.size(), CV_16SC3);
+      cv::randn(noise, 0, 12);
+      image.convertTo(image, CV_16SC3);
+      image += noise;
+      image.convertTo(image, CV_8UC3);
+      std::vector<uchar> jpeg;
+      cv::imencode(".jpg", image, jpeg, {cv::IMWRITE_JPEG_QUALITY, 92});
       std::ofstream(name + ".jpg", std::ios::binary)
-          << citypose::testing::TestPhoto(1024 - 16 * i, 768, ".jpg");
+          .write(reinterpret_cast<const char*>(jpeg.data()), static_cast<std::streamsize>(jpeg.size()));
     }
     return 0;
   }
