@@ -13,3 +13,10 @@ target_link_libraries(citypose-eval-orientation PRIVATE citypose_estimate opencv
 target_compile_definitions(citypose-eval-orientation PRIVATE
   CITYPOSE_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 citypose_set_warnings(citypose-eval-orientation)
+
+# citypose-eval-translation: the translation stage (issue 6) on citypose-synth scenes (label-derived
+# p(façade)): position error vs the sensor, confidence calibration, per-stage timings.
+add_executable(citypose-eval-translation ${CMAKE_CURRENT_SOURCE_DIR}/translation_eval.cc)
+target_link_libraries(citypose-eval-translation PRIVATE citypose_estimate opencv_imgcodecs
+                      nlohmann_json::nlohmann_json)
+citypose_set_warnings(citypose-eval-translation)

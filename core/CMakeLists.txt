@@ -11,3 +11,7 @@ citypose_add_module(citypose_synth ${CMAKE_CURRENT_SOURCE_DIR}/synth DEPS citypo
 if(TARGET estimate_orientation_yud_test)
   target_link_libraries(estimate_orientation_yud_test PRIVATE opencv_imgcodecs)
 endif()
+# The translation tests render their scenes with the synthesis renderer.
+if(TARGET estimate_translation_test)
+  target_link_libraries(estimate_translation_test PRIVATE citypose_synth)
+endif()

@@ -1,6 +1,7 @@
 #include "core/estimate/localizer.h"
 
 #include <Eigen/LU>
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <utility>
@@ -59,7 +60,9 @@ LocalizeResult SensorOnlyResult(const LocalizeQuery& query) {
 }  // namespace
 
 bool LocalizerOptions::IsValid(std::string* error) const {
-  if (!lines.IsValid(error) || !orientation.IsValid(error)) return false;
+  if (!lines.IsValid(error) || !orientation.IsValid(error) || !translation.IsValid(error)) {
+    return false;
+  }
   if (!(map_radius_m > 0.0 && map_radius_m <= 2000.0)) {
     if (error != nullptr) *error = "map_radius_m must be in (0, 2000]";
     return false;
@@ -121,7 +124,13 @@ StatusOr<LocalizeResult> Localize(const LocalizeQuery& query, const CityMap& map
 
   // The neighbourhood in ENU about the sensor position: the camera is at (0, 0, height).
   if (Status status = clock.CheckBudget("map query"); !status.ok()) return status;
-  StatusOr<LocalMap> local = map.QueryNeighbourhood(query.sensor.position, options.map_radius_m);
+  // A full-pose request also needs everything the photo may show for the translation scorer;
+  // the orientation stage's ray casts stop at options.map_radius_m, so the larger
+  // neighbourhood does not change its result.
+  const double radius = query.mode == EstimateMode::kPose
+                            ? std::max(options.map_radius_m, options.translation.map_radius_m)
+                            : options.map_radius_m;
+  StatusOr<LocalMap> local = map.QueryNeighbourhood(query.sensor.position, radius);
   if (!local.ok()) return local.status();
   clock.Mark("map");
   result.counters["facades"] = static_cast<double>(local->facades.size());
@@ -155,10 +164,39 @@ StatusOr<LocalizeResult> Localize(const LocalizeQuery& query, const CityMap& map
     result.status = LocalizeStatus::kOrientationOnly;
     result.world_from_cam = orientation->world_from_cam;
   }
-  if (query.mode == EstimateMode::kPose) {
-    // The translation stage (issue 6) has not landed: the full-pose request gets the corrected
-    // rotation with the sensor position, and says so.
-    result.message += "; translation is not implemented yet, the sensor position is kept";
+  if (query.mode != EstimateMode::kPose) return result;
+
+  // Translation (issue 6): position and a small yaw correction from the façade probabilities.
+  if (!options.facade_probability) {
+    result.message += "; no façade classifier is configured, the sensor position is kept";
+    return result;
+  }
+  if (Status status = clock.CheckBudget("segmentation"); !status.ok()) return status;
+  StatusOr<FacadeProbabilityMap> probability = options.facade_probability(query.image);
+  if (!probability.ok()) return probability.status();
+  clock.Mark("segmentation");
+  if (Status status = clock.CheckBudget("translation"); !status.ok()) return status;
+  const auto budget = [&clock](const char* stage) { return clock.CheckBudget(stage); };
+  StatusOr<TranslationEstimate> translation = EstimateTranslation(
+      query.image, *probability, query.camera, result.world_from_cam,
+      query.sensor.height_above_ground_m, Eigen::Vector2d::Zero(), *local, options.translation,
+      budget);
+  if (!translation.ok()) return translation.status();
+  for (const auto& [stage, ms] : translation->timings_ms) result.timings_ms.emplace_back(stage, ms);
+  clock.Restart();
+  for (const auto& [name, value] : translation->counters) result.counters[name] = value;
+  result.counters["hypotheses"] += translation->counters["translationHypotheses"];
+  result.log_likelihood = translation->log_likelihood;
+  result.confidence = translation->confidence;
+  result.message += "; " + translation->message;
+  if (translation->localized) {
+    result.status = LocalizeStatus::kLocalized;
+    // The ENU frame at the new position differs from the sensor's by the meridian convergence
+    // over < 30 m (~1e-5 deg): the rotation carries over unchanged.
+    const Wgs84Point p = local->frame.Wgs84FromEnu(
+        {translation->position.x(), translation->position.y(), 0.0});
+    result.position = {p.lat, p.lon};
+    result.world_from_cam = translation->world_from_cam;
   }
   return result;
 }

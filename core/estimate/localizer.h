@@ -14,6 +14,7 @@
 #include "core/base/status.h"
 #include "core/estimate/localize_types.h"
 #include "core/estimate/orientation.h"
+#include "core/estimate/translation.h"
 #include "core/vision/line_segments.h"
 
 namespace citypose {
@@ -26,6 +27,10 @@ struct LocalizerOptions {
   // Radius of the map neighbourhood queried around the sensor position (façades for the yaw,
   // corners for the translation). The sensor can be 16 m off and façades are seen from 100 m+.
   double map_radius_m = 150.0;
+  // The translation stage (issue 6). It needs p(façade) for the photo: without a provider (no
+  // classifier configured) a kPose request keeps the sensor position and says so.
+  TranslationOptions translation;
+  FacadeProbabilityProvider facade_probability;
 
   bool IsValid(std::string* error) const;
 };

@@ -140,7 +140,8 @@ TEST(LocalizerTest, CorrectsPitchAndRollFromAPhoto) {
   const Eigen::Vector3d up = result->world_from_cam.transpose() * Eigen::Vector3d::UnitZ();
   const Eigen::Vector3d true_up = truth.transpose() * Eigen::Vector3d::UnitZ();
   EXPECT_LT(RadToDeg(std::acos(std::min(1.0, up.dot(true_up)))), 0.2);
-  EXPECT_NE(result->message.find("translation is not implemented"), std::string::npos)
+  // No façade classifier in the default options: the translation stage keeps the sensor position.
+  EXPECT_NE(result->message.find("the sensor position is kept"), std::string::npos)
       << result->message;
   EXPECT_GT(result->counters.at("verticalInliers"), 10);
 }

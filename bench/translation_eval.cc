@@ -1,0 +1,248 @@
+// citypose-eval-translation: the translation stage (issue 6) on citypose-synth scenes.
+//
+//   citypose-eval-translation --map nyc-lower-east-side.osm.pbf --scenes /tmp/scenes [--count N]
+//
+// p(façade) comes from each scene's label image (0.9 façade / 0.1 elsewhere), so this measures
+// the geometry of §3.2 (columns, eq. 9, eq. 10, refinement) without a classifier. Two runs per
+// scene: the translation stage alone with the true rotation, and the whole estimator
+// (Localize: orientation stage, then translation). Prints position error tables against the
+// sensor baseline, the confidence's calibration and per-stage timings.
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <string>
+#include <vector>
+
+#include "core/estimate/localizer.h"
+#include "core/estimate/translation.h"
+#include "core/estimate/upright_rectification.h"
+#include "core/estimate/pose_scorer.h"
+#include "core/geo/rotation.h"
+#include "core/map/city_map.h"
+#include "core/map/in_memory_tile_source.h"
+#include "core/map/osm_import.h"
+
+namespace citypose {
+namespace {
+
+struct Row {
+  std::string name;
+  double sensor_m = 0;
+  double truth_rot_m = 0;       // translation stage, true rotation, most likely position
+  double truth_rot_conf = 0;
+  bool truth_rot_localized = false;
+  double full_m = 0;            // Localize() answer (sensor position when unsure)
+  double full_best_m = 0;       // Localize()'s most likely position, even when unsure
+  double full_rot_deg = 0;
+  double sensor_rot_deg = 0;
+  bool full_localized = false;
+  double full_conf = 0;
+  double l_truth = 0, l_est = 0, margin = 0, deficit = 0, hyps = 0, cols = 0;
+};
+
+double Quantile(std::vector<double> v, double q) {
+  if (v.empty()) return NAN;
+  std::sort(v.begin(), v.end());
+  const double k = q * (v.size() - 1);
+  const size_t i = static_cast<size_t>(k);
+  return i + 1 < v.size() ? v[i] + (k - i) * (v[i + 1] - v[i]) : v[i];
+}
+
+void ErrorRow(const char* label, const std::vector<double>& e) {
+  const auto share = [&](double t) {
+    return 100.0 * std::count_if(e.begin(), e.end(), [t](double x) { return x < t; }) /
+           std::max<size_t>(1, e.size());
+  };
+  std::printf("| %-46s | %5.1f%% | %5.1f%% | %5.1f%% | %7.2f |\n", label, share(1), share(2),
+              share(4), Quantile(e, 0.5));
+}
+
+int Run(int argc, char** argv) {
+  std::string map_path, scenes;
+  int count = 1000;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    const std::string a = argv[i];
+    if (a == "--map") map_path = argv[i + 1];
+    else if (a == "--scenes") scenes = argv[i + 1];
+    else if (a == "--count") count = std::atoi(argv[i + 1]);
+  }
+  if (map_path.empty() || scenes.empty()) {
+    std::fprintf(stderr, "usage: %s --map FILE.osm.pbf --scenes DIR [--count N]\n", argv[0]);
+    return 2;
+  }
+  StatusOr<ImportResult> imported = ImportOsmFile(map_path, ImportOptions{});
+  if (!imported.ok()) {
+    std::fprintf(stderr, "%s\n", imported.status().ToString().c_str());
+    return 1;
+  }
+  StatusOr<std::shared_ptr<InMemoryTileSource>> source =
+      InMemoryTileSource::Create(std::move(imported->buildings));
+  if (!source.ok()) return 1;
+  StatusOr<CityMap> city = CityMap::Create(*source);
+  if (!city.ok()) return 1;
+
+  std::vector<std::filesystem::path> files;
+  for (const auto& entry : std::filesystem::directory_iterator(scenes)) {
+    if (entry.path().extension() == ".json") files.push_back(entry.path());
+  }
+  std::sort(files.begin(), files.end());
+  if (static_cast<int>(files.size()) > count) files.resize(count);
+
+  std::vector<Row> rows;
+  std::map<std::string, std::vector<double>> stage_ms;
+  std::vector<double> total_ms, translation_ms;
+  for (const auto& file : files) {
+    nlohmann::json j;
+    std::ifstream(file) >> j;
+    const auto& req = j["request"];
+    const auto& sensor = req["sensor"];
+    const auto& truth = j["truth"];
+    const std::string stem = file.stem().string();
+    const cv::Mat image = cv::imread((file.parent_path() / (stem + ".jpg")).string());
+    const cv::Mat label =
+        cv::imread((file.parent_path() / (stem + "_label.png")).string(), cv::IMREAD_UNCHANGED);
+    if (image.empty() || label.empty()) continue;
+    LocalizeQuery query;
+    query.image = image;
+    query.camera.width = image.cols;
+    query.camera.height = image.rows;
+    query.camera.fx = req["intrinsics"]["fx"];
+    query.camera.fy = req["intrinsics"]["fy"];
+    query.camera.cx = req["intrinsics"]["cx"];
+    query.camera.cy = req["intrinsics"]["cy"];
+    query.sensor.position = {sensor["latitude"], sensor["longitude"]};
+    query.sensor.height_above_ground_m = sensor["heightAboveGroundM"];
+    query.sensor.world_from_cam = WorldFromCamFromHeadingPitchRoll(
+        {sensor["orientation"]["headingDeg"], sensor["orientation"]["pitchDeg"],
+         sensor["orientation"]["rollDeg"]});
+    const LatLon truth_ll{truth["latitude"], truth["longitude"]};
+    const Eigen::Matrix3d truth_r = WorldFromCamFromHeadingPitchRoll(
+        {truth["orientation"]["headingDeg"], truth["orientation"]["pitchDeg"],
+         truth["orientation"]["rollDeg"]});
+    const FacadeProbabilityMap prob = FacadeProbabilityFromLabels(label);
+
+    Row row;
+    row.name = stem;
+    row.sensor_m = GeodesicDistanceM(query.sensor.position, truth_ll);
+    row.sensor_rot_deg = RotationAngleBetweenDeg(query.sensor.world_from_cam, truth_r);
+    LocalizerOptions options;
+    StatusOr<LocalMap> local =
+        city->QueryNeighbourhood(query.sensor.position, options.translation.map_radius_m);
+    if (!local.ok()) continue;
+    const Eigen::Vector3d truth_enu = local->frame.EnuFromWgs84(truth_ll);
+    const auto t0 = std::chrono::steady_clock::now();
+    StatusOr<TranslationEstimate> est =
+        EstimateTranslation(image, prob, query.camera, truth_r, query.sensor.height_above_ground_m,
+                            Eigen::Vector2d::Zero(), *local, options.translation);
+    translation_ms.push_back(
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    if (!est.ok()) {
+      std::fprintf(stderr, "%s: %s\n", stem.c_str(), est.status().ToString().c_str());
+      continue;
+    }
+    row.truth_rot_m = (est->position - truth_enu.head<2>()).norm();
+    {
+      // Search or model failure? eq. 10 at the truth vs at the answer (true rotation).
+      StatusOr<UprightView> view = MakeUprightView(query.camera, truth_r);
+      if (view.ok()) {
+        const cv::Mat up = WarpToUpright(prob.facade, *view, cv::INTER_LINEAR, true);
+        StatusOr<PoseScorer> scorer = PoseScorer::Create(
+            up, UprightValidMask(prob.facade.size(), *view), view->camera, 1.6);
+        if (scorer.ok()) {
+          row.l_truth = scorer->Score(local->index, truth_enu.head<2>(), view->heading_rad);
+          row.l_est = est->log_likelihood;
+        }
+      }
+      row.margin = est->margin_per_column;
+      row.deficit = est->deficit_per_column;
+      row.hyps = est->counters["translationHypotheses"];
+      row.cols = est->counters["candidateColumns"];
+    }
+    row.truth_rot_conf = est->confidence;
+    row.truth_rot_localized = est->localized;
+
+    options.facade_probability = [&prob](const cv::Mat&) -> StatusOr<FacadeProbabilityMap> {
+      return prob;
+    };
+    StatusOr<LocalizeResult> result = Localize(query, *city, options);
+    if (!result.ok()) {
+      std::fprintf(stderr, "%s: %s\n", stem.c_str(), result.status().ToString().c_str());
+      continue;
+    }
+    row.full_m = GeodesicDistanceM(result->position, truth_ll);
+    row.full_rot_deg = RotationAngleBetweenDeg(result->world_from_cam, truth_r);
+    row.full_localized = result->status == LocalizeStatus::kLocalized;
+    row.full_conf = result->confidence;
+    double total = 0;
+    for (const auto& [stage, ms] : result->timings_ms) {
+      stage_ms[stage].push_back(ms);
+      total += ms;
+    }
+    total_ms.push_back(total);
+    std::printf("%s sensor %5.1f m %4.1f deg | true-R: %6.2f m conf %.2f margin %.3f deficit %.3f L(truth)-L(est) "
+                "%.0f cols %.0f hyps %.0f | full: %6.2f m %5.2f deg %s conf %.2f\n",
+                stem.c_str(), row.sensor_m, row.sensor_rot_deg, row.truth_rot_m, row.truth_rot_conf,
+                row.margin, row.deficit, row.l_truth - row.l_est, row.cols, row.hyps, row.full_m,
+                row.full_rot_deg, row.full_localized ? "LOC" : "ORI", row.full_conf);
+    std::fflush(stdout);
+    rows.push_back(row);
+  }
+  std::vector<double> sensor, tr_best, tr_final, full, rot_s, rot_f;
+  int worse = 0, tr_worse = 0;
+  for (const Row& r : rows) {
+    sensor.push_back(r.sensor_m);
+    tr_best.push_back(r.truth_rot_m);
+    tr_final.push_back(r.truth_rot_localized ? r.truth_rot_m : r.sensor_m);
+    full.push_back(r.full_m);
+    rot_s.push_back(r.sensor_rot_deg);
+    rot_f.push_back(r.full_rot_deg);
+    if (r.full_m > r.sensor_m) ++worse;
+    if (r.truth_rot_localized && r.truth_rot_m > r.sensor_m) ++tr_worse;
+  }
+  std::printf("\n%zu scenes\n\n", rows.size());
+  std::printf("| position error                                 |  < 1 m |  < 2 m |  < 4 m | median  |\n");
+  std::printf("|------------------------------------------------|--------|--------|--------|---------|\n");
+  ErrorRow("sensor (baseline)", sensor);
+  ErrorRow("true rotation, most likely position", tr_best);
+  ErrorRow("true rotation, sensor kept when unsure", tr_final);
+  ErrorRow("Localize() (estimated rotation), answer", full);
+  std::printf("| paper (32 real images)                         |  59.4%% |  68.8%% |  87.5%% |    -    |\n");
+  std::printf("\nworse than the sensor: Localize %d of %zu; true-rotation confident answers %d\n",
+              worse, rows.size(), tr_worse);
+  std::printf("rotation error median: sensor %.2f deg, Localize %.2f deg\n", Quantile(rot_s, 0.5),
+              Quantile(rot_f, 0.5));
+  // Confidence calibration (true rotation run).
+  std::printf("\n| confidence | scenes | error < 1 m | error < 2 m |\n|---|---|---|---|\n");
+  for (double lo : {0.0, 0.25, 0.5, 0.75, 0.9}) {
+    const double hi = lo == 0.9 ? 1.01 : (lo == 0.75 ? 0.9 : lo + 0.25);
+    int n = 0, n1 = 0, n2 = 0;
+    for (const Row& r : rows) {
+      if (r.truth_rot_conf < lo || r.truth_rot_conf >= hi) continue;
+      ++n;
+      n1 += r.truth_rot_m < 1;
+      n2 += r.truth_rot_m < 2;
+    }
+    std::printf("| [%.2f, %.2f) | %d | %d | %d |\n", lo, std::min(hi, 1.0), n, n1, n2);
+  }
+  std::printf("\n| stage | median ms | p95 ms |\n|---|---|---|\n");
+  for (const auto& [stage, v] : stage_ms) {
+    std::printf("| %s | %.1f | %.1f |\n", stage.c_str(), Quantile(v, 0.5), Quantile(v, 0.95));
+  }
+  std::printf("| Localize total | %.1f | %.1f |\n", Quantile(total_ms, 0.5), Quantile(total_ms, 0.95));
+  std::printf("| translation stage alone (true R) | %.1f | %.1f |\n", Quantile(translation_ms, 0.5),
+              Quantile(translation_ms, 0.95));
+  return 0;
+}
+
+}  // namespace
+}  // namespace citypose
+
+int main(int argc, char** argv) { return citypose::Run(argc, argv); }

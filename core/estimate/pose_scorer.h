@@ -1,0 +1,89 @@
+#pragma once
+
+// The pose likelihood of paper §3.2.2, eq. 10: log p(façade) summed over the pixels the model
+// covers, log(1 - p(façade)) over the rest, evaluated in the upright image.
+//
+// Why per-column prefix sums: in the upright image an extruded 2.5D model seen from eye height
+// covers, in each column, one interval from the nearest wall's foot up to the highest roof edge
+// in that column's vertical plane (DESIGN.md §1). With D = log p - log(1 - p) and its prefix
+// sums P per column,
+//
+//   L = sum_columns [ sum_rows log(1 - p) + P(bottom) - P(top) ],
+//
+// the first term does not depend on the pose, and a hypothesis costs one 2D ray cast per
+// column (FacadeIndex::CastColumns) plus two look-ups, instead of a rendered mask. The interval
+// ends are fractional rows and P is interpolated linearly between pixel borders, so L is
+// continuous in the pose and the local refinement can follow it.
+//
+// Roofs (eq. 12) are not modelled: from 1.6 m the flat roofs of a 2.5D model are not visible,
+// so p(roof) would only add a term that is zero for every hypothesis.
+//
+// Thread-safety: immutable after Create(); Score() is const and may run concurrently.
+
+#include <Eigen/Core>
+#include <opencv2/core/mat.hpp>
+#include <string>
+#include <vector>
+
+#include "core/base/status.h"
+#include "core/geo/camera.h"
+#include "core/map/facade_index.h"
+
+namespace citypose {
+
+struct PoseScorerOptions {
+  // Columns scored: every column_step_px-th of the upright image (stride multiplies this in
+  // Score). 2 px at 1024 wide: 512 rays, and the likelihood still resolves 0.1 deg of yaw.
+  int column_step_px = 2;
+  // p(façade) is clamped to [min_probability, 1 - min_probability]: a classifier that is sure
+  // and wrong on a few pixels must not veto a pose.
+  double min_probability = 0.02;
+  double max_distance_m = 400.0;
+
+  bool IsValid(std::string* error) const;
+};
+
+class PoseScorer {
+ public:
+  // `facade_probability`: CV_32FC1 in the upright view (camera's size); `valid_mask`: CV_8UC1,
+  // non-zero where the upright pixel comes from the photo (others contribute to no term), or
+  // empty (all valid). InvalidArgument for mismatched inputs or options.
+  static StatusOr<PoseScorer> Create(const cv::Mat& facade_probability, const cv::Mat& valid_mask,
+                                     const PinholeCamera& upright_camera, double camera_height_m,
+                                     const PoseScorerOptions& options = {});
+
+  // Eq. 10 for an upright camera at `position` (ENU, height camera_height_m) with heading
+  // `heading_rad` (clockwise from north), over every stride-th scored column, scaled by the
+  // stride so strides are comparable (an estimate of the full sum).
+  double Score(const FacadeIndex& index, const Eigen::Vector2d& position, double heading_rad,
+               int stride = 1) const;
+
+  // The per-column model interval [top, bottom) in fractional rows of `casts` as Score uses it
+  // (exposed for tests and overlays); empty (top >= bottom) when the column sees no model.
+  void ColumnInterval(const ColumnCast& cast, double* top, double* bottom) const;
+
+  // The largest value Score could take (stride 1): every pixel on its likelier side. The
+  // deficit of a pose, (UpperBound() - Score()) / width, is how much of the photo its model
+  // leaves unexplained, whatever the photo's content.
+  double UpperBound() const { return upper_bound_; }
+
+  int num_columns() const { return static_cast<int>(columns_.size()); }
+  const std::vector<int>& columns() const { return columns_; }
+  const PinholeCamera& camera() const { return camera_; }
+
+ private:
+  PoseScorer() = default;
+  // Integral of D over rows [-0.5, y] of scored column k (linear within a pixel).
+  double Prefix(int k, double y) const;
+
+  PinholeCamera camera_;
+  double camera_height_m_ = 1.6;
+  PoseScorerOptions options_;
+  std::vector<int> columns_;      // upright u of each scored column
+  std::vector<double> slopes_;    // (u - cx) / fx
+  std::vector<double> prefix_;    // per scored column, height + 1 values
+  std::vector<double> outside_;   // per scored column, sum of log(1 - p) over valid rows
+  double upper_bound_ = 0.0;
+};
+
+}  // namespace citypose

@@ -1,0 +1,369 @@
+#include "core/estimate/translation.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <numbers>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+#include <tuple>
+
+#include "core/geo/rotation.h"
+
+namespace citypose {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double MsSince(Clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+}
+
+struct Scored {
+  Eigen::Vector2d position;
+  double heading;
+  double score;
+};
+
+// Greedy selection of the best hypotheses that are pairwise farther apart than `distinct_m`.
+std::vector<Scored> BestDistinct(std::vector<Scored> all, int count, double distinct_m) {
+  std::sort(all.begin(), all.end(), [](const Scored& a, const Scored& b) { return a.score > b.score; });
+  std::vector<Scored> out;
+  const double d2 = distinct_m * distinct_m;
+  for (const Scored& s : all) {
+    if (static_cast<int>(out.size()) >= count) break;
+    bool near = false;
+    for (const Scored& o : out) {
+      if ((o.position - s.position).squaredNorm() < d2) {
+        near = true;
+        break;
+      }
+    }
+    if (!near) out.push_back(s);
+  }
+  return out;
+}
+
+}  // namespace
+
+bool TranslationOptions::IsValid(std::string* error) const {
+  if (!upright.IsValid(error) || !columns.IsValid(error) || !hypotheses.IsValid(error) ||
+      !scorer.IsValid(error)) {
+    return false;
+  }
+  const auto fail = [error](const char* why) {
+    if (error != nullptr) *error = why;
+    return false;
+  };
+  if (num_circle_starts < 0 || num_circle_starts > 32) return fail("num_circle_starts in [0, 32]");
+  if (!(start_circle_radius_m >= 0.0 && start_circle_radius_m <= 100.0)) {
+    return fail("start_circle_radius_m in [0, 100]");
+  }
+  if (coarse_stride < 1 || coarse_stride > 32) return fail("coarse_stride in [1, 32]");
+  if (max_screened < 1) return fail("max_screened must be >= 1");
+  if (num_rescored < 1 || num_refined < 1 || num_refined > num_rescored) {
+    return fail("need 1 <= num_refined <= num_rescored");
+  }
+  if (!(distinct_m > 0.0)) return fail("distinct_m must be > 0");
+  if (!(refine_step_m > 0.0 && refine_min_step_m > 0.0 && refine_min_step_m <= refine_step_m)) {
+    return fail("refine steps must be positive, min <= initial");
+  }
+  if (!(refine_yaw_step_deg >= 0.0 && refine_min_yaw_step_deg > 0.0)) {
+    return fail("refine yaw steps must be non-negative, min positive");
+  }
+  if (refine_max_evaluations < 0) return fail("refine_max_evaluations must be >= 0");
+  if (refine_stride < 1 || refine_stride > 32) return fail("refine_stride in [1, 32]");
+  if (!(max_yaw_change_deg >= 0.0)) return fail("max_yaw_change_deg must be >= 0");
+  if (!(runner_up_separation_m > 0.0)) return fail("runner_up_separation_m must be > 0");
+  if (!(map_radius_m > 0.0 && map_radius_m <= 2000.0)) return fail("map_radius_m in (0, 2000]");
+  if (!(confidence_scale > 0.0) || !std::isfinite(confidence_center)) {
+    return fail("confidence_scale must be > 0 and confidence_center finite");
+  }
+  if (!(min_confidence >= 0.0 && min_confidence <= 1.0)) return fail("min_confidence in [0, 1]");
+  return true;
+}
+
+FacadeProbabilityMap FacadeProbabilityFromLabels(const cv::Mat& labels, double p_facade) {
+  FacadeProbabilityMap out;
+  out.facade.create(labels.size(), CV_32F);
+  out.window_mask.create(labels.size(), CV_8U);
+  for (int v = 0; v < labels.rows; ++v) {
+    const uint8_t* l = labels.ptr<uint8_t>(v);
+    float* p = out.facade.ptr<float>(v);
+    uint8_t* w = out.window_mask.ptr<uint8_t>(v);
+    for (int u = 0; u < labels.cols; ++u) {
+      const bool facade = l[u] == 1 || l[u] == 6;
+      const bool open = l[u] == 2 || l[u] == 5;  // sky, ground
+      p[u] = static_cast<float>(facade ? p_facade : (open ? 1.0 - p_facade : 0.5));
+      w[u] = l[u] == 6 ? 255 : 0;
+    }
+  }
+  return out;
+}
+
+StatusOr<TranslationEstimate> EstimateTranslation(
+    const cv::Mat& photo, const FacadeProbabilityMap& probability, const PinholeCamera& camera,
+    const Eigen::Matrix3d& world_from_cam, double camera_height_m,
+    const Eigen::Vector2d& sensor_position, const LocalMap& map, const TranslationOptions& options,
+    const BudgetCheck& check_budget) {
+  std::string error;
+  if (!options.IsValid(&error)) return InvalidArgumentError("translation options: " + error);
+  const cv::Size size(camera.width, camera.height);
+  if (photo.empty() || photo.size() != size || photo.depth() != CV_8U) {
+    return InvalidArgumentError("translation: photo must be 8-bit and of the camera's size");
+  }
+  if (probability.facade.type() != CV_32FC1 || probability.facade.size() != size) {
+    return InvalidArgumentError("translation: p(façade) must be CV_32FC1 of the photo's size");
+  }
+  if (!probability.window_mask.empty() &&
+      (probability.window_mask.type() != CV_8UC1 || probability.window_mask.size() != size)) {
+    return InvalidArgumentError("translation: window mask must be CV_8UC1 of the photo's size");
+  }
+  if (!sensor_position.allFinite() || !std::isfinite(camera_height_m)) {
+    return InvalidArgumentError("translation: sensor position and height must be finite");
+  }
+  const auto budget = [&](const char* stage) {
+    return check_budget ? check_budget(stage) : Status::Ok();
+  };
+
+  TranslationEstimate est;
+  est.position = sensor_position;
+  est.world_from_cam = world_from_cam;
+
+  // 1. Upright view.
+  Clock::time_point start = Clock::now();
+  StatusOr<UprightView> view = MakeUprightView(camera, world_from_cam, options.upright);
+  if (!view.ok()) {
+    if (view.status().code() != StatusCode::kFailedPrecondition) return view.status();
+    est.message = view.status().message();
+    return est;
+  }
+  cv::Mat grey;
+  if (photo.channels() == 1) {
+    grey = photo;
+  } else {
+    cv::cvtColor(photo, grey, photo.channels() == 4 ? cv::COLOR_BGRA2GRAY : cv::COLOR_BGR2GRAY);
+  }
+  const UprightMaps maps = MakeUprightMaps(size, *view);
+  const cv::Mat upright_grey = RemapToUpright(grey, maps, cv::INTER_LINEAR, true);
+  // Replicated border: outside the photo the scorer ignores p (valid mask), and the column
+  // evidence must not see the photo's border as a step in p.
+  const cv::Mat upright_p = RemapToUpright(probability.facade, maps, cv::INTER_LINEAR, true);
+  const cv::Mat upright_windows =
+      probability.window_mask.empty()
+          ? cv::Mat()
+          : RemapToUpright(probability.window_mask, maps, cv::INTER_NEAREST);
+  const cv::Mat& valid = maps.valid;
+  est.timings_ms.emplace_back("upright", MsSince(start));
+
+  // 2. Candidate columns.
+  if (Status s = budget("column evidence"); !s.ok()) return s;
+  start = Clock::now();
+  StatusOr<ColumnEvidence> evidence =
+      ComputeColumnEvidence(upright_grey, upright_p, upright_windows, valid, options.columns);
+  if (!evidence.ok()) return evidence.status();
+  StatusOr<PoseScorer> scorer =
+      PoseScorer::Create(upright_p, valid, view->camera, camera_height_m, options.scorer);
+  if (!scorer.ok()) return scorer.status();
+  est.timings_ms.emplace_back("columns", MsSince(start));
+  est.counters["candidateColumns"] = static_cast<double>(evidence->columns.size());
+
+  // 3. Hypotheses from the seven starts.
+  if (Status s = budget("translation hypotheses"); !s.ok()) return s;
+  start = Clock::now();
+  const double heading = view->heading_rad;
+  std::vector<Eigen::Vector2d> starts = {sensor_position};
+  for (int k = 0; k < options.num_circle_starts; ++k) {
+    const double a = 2.0 * std::numbers::pi * k / options.num_circle_starts;
+    starts.push_back(sensor_position +
+                     options.start_circle_radius_m * Eigen::Vector2d(std::cos(a), std::sin(a)));
+  }
+  std::vector<TranslationHypothesis> hypotheses;
+  HypothesisStats stats;
+  if (evidence->columns.size() >= 2) {
+    for (size_t k = 0; k < starts.size(); ++k) {
+      // A start inside a building sees only its walls from inside: skip it.
+      if (map.index.BuildingContaining(starts[k]).has_value()) continue;
+      GenerateTranslationHypotheses(map, starts[k], sensor_position, heading, view->camera,
+                                    evidence->columns, options.hypotheses, static_cast<int>(k),
+                                    &hypotheses, &stats);
+    }
+  }
+  // The same (columns, corners) from several starts is one hypothesis.
+  std::sort(hypotheses.begin(), hypotheses.end(),
+            [](const TranslationHypothesis& a, const TranslationHypothesis& b) {
+              return std::tie(a.column1, a.column2, a.corner1, a.corner2) <
+                     std::tie(b.column1, b.column2, b.corner1, b.corner2);
+            });
+  hypotheses.erase(std::unique(hypotheses.begin(), hypotheses.end(),
+                               [](const TranslationHypothesis& a, const TranslationHypothesis& b) {
+                                 return a.column1 == b.column1 && a.column2 == b.column2 &&
+                                        a.corner1 == b.corner1 && a.corner2 == b.corner2;
+                               }),
+                   hypotheses.end());
+  est.counters["cornerCandidates"] = stats.corners;
+  est.counters["pairsSolved"] = stats.solved;
+  est.counters["rejectedOutsideRadius"] = stats.outside_radius;
+  est.counters["rejectedInsideBuilding"] = stats.inside_building;
+  est.counters["rejectedOccluded"] = stats.occluded;
+  est.counters["translationHypotheses"] = static_cast<double>(hypotheses.size());
+  if (static_cast<int>(hypotheses.size()) > options.max_screened) {
+    // Keep the hypotheses whose columns are the strongest edges.
+    std::vector<double> strength_of(camera.width, 0.0);
+    for (size_t i = 0; i < evidence->columns.size(); ++i) {
+      strength_of[evidence->columns[i]] = evidence->strengths[i];
+    }
+    std::stable_sort(hypotheses.begin(), hypotheses.end(),
+                     [&](const TranslationHypothesis& a, const TranslationHypothesis& b) {
+                       return strength_of[a.column1] + strength_of[a.column2] >
+                              strength_of[b.column1] + strength_of[b.column2];
+                     });
+    hypotheses.resize(options.max_screened);
+  }
+  est.timings_ms.emplace_back("hypotheses", MsSince(start));
+
+  // 4. Screening on coarse columns; the starts compete too (a photo the corners do not explain
+  //    still has a most likely start), then the best distinct ones on all scored columns.
+  if (Status s = budget("scoring"); !s.ok()) return s;
+  start = Clock::now();
+  // The scorer's ray casts only need the façades inside the view wedge of the whole search
+  // region (CastColumns' cost grows with the façades it is given, and a 400 m neighbourhood
+  // has 5-10x more than the wedge). Apex moved back so the wedge holds every search
+  // position's view, half-angle widened by the yaw refinement's range.
+  const double half_fov =
+      std::atan(std::max(view->camera.cx + 0.5, camera.width - 0.5 - view->camera.cx) /
+                view->camera.fx) +
+      DegToRad(options.max_yaw_change_deg + 1.0);
+  FacadeIndex wedge_index;
+  {
+    const Eigen::Vector2d forward(std::sin(heading), std::cos(heading));
+    const double reach = options.hypotheses.search_radius_m + options.refine_step_m * 4.0;
+    const double back = half_fov < 1.5 ? reach / std::sin(half_fov) : reach;
+    const Eigen::Vector2d apex = sensor_position - back * forward;
+    const auto rotate = [](const Eigen::Vector2d& v, double a) {
+      return Eigen::Vector2d(std::cos(a) * v.x() - std::sin(a) * v.y(),
+                             std::sin(a) * v.x() + std::cos(a) * v.y());
+    };
+    const Eigen::Vector2d left = rotate(forward, half_fov);
+    const Eigen::Vector2d right = rotate(forward, -half_fov);
+    const double cos_half = std::cos(half_fov);
+    const auto inside = [&](const Eigen::Vector2d& p) {
+      const Eigen::Vector2d v = p - apex;
+      const double n = v.norm();
+      return n == 0.0 || v.dot(forward) >= cos_half * n;
+    };
+    std::vector<Facade> subset;
+    for (const Facade& f : map.facades) {
+      double t = 0.0;
+      bool front = false;
+      const bool keep = inside(f.a) || inside(f.b) ||
+                        (IntersectRaySegment(apex, left, f.a, f.b, &t, &front) && t >= 0.0) ||
+                        (IntersectRaySegment(apex, right, f.a, f.b, &t, &front) && t >= 0.0);
+      if (keep) subset.push_back(f);
+    }
+    est.counters["scoredFacades"] = static_cast<double>(subset.size());
+    StatusOr<FacadeIndex> built = FacadeIndex::Build(subset);
+    if (!built.ok()) return built.status();
+    wedge_index = std::move(built).value();
+  }
+  const FacadeIndex& scored_index = half_fov < 1.5 ? wedge_index : map.index;
+  std::vector<Scored> screened;
+  screened.reserve(hypotheses.size() + starts.size());
+  for (const Eigen::Vector2d& p : starts) {
+    if (map.index.BuildingContaining(p).has_value()) continue;
+    screened.push_back({p, heading, scorer->Score(scored_index, p, heading, options.coarse_stride)});
+  }
+  for (const TranslationHypothesis& h : hypotheses) {
+    screened.push_back(
+        {h.position, heading, scorer->Score(scored_index, h.position, heading, options.coarse_stride)});
+  }
+  std::vector<Scored> best = BestDistinct(screened, options.num_rescored, options.distinct_m);
+  for (Scored& s : best) s.score = scorer->Score(scored_index, s.position, s.heading);
+  std::sort(best.begin(), best.end(), [](const Scored& a, const Scored& b) { return a.score > b.score; });
+  est.sensor_log_likelihood = scorer->Score(scored_index, sensor_position, heading);
+  est.timings_ms.emplace_back("scoring", MsSince(start));
+  est.counters["scoredHypotheses"] = static_cast<double>(screened.size());
+  if (best.empty()) {
+    est.message = "no position outside the buildings to score";
+    return est;
+  }
+
+  // 5. Pattern search on (x, y, yaw) from the best few.
+  if (Status s = budget("refinement"); !s.ok()) return s;
+  start = Clock::now();
+  const double max_yaw = DegToRad(options.max_yaw_change_deg);
+  int evaluations = 0;
+  const auto refine = [&](Scored* s) {
+    double step = options.refine_step_m;
+    double yaw_step = DegToRad(options.refine_yaw_step_deg);
+    const double min_yaw_step = DegToRad(options.refine_min_yaw_step_deg);
+    s->score = scorer->Score(scored_index, s->position, s->heading, options.refine_stride);
+    int used = 1;
+    while (used < options.refine_max_evaluations &&
+           (step >= options.refine_min_step_m || yaw_step >= min_yaw_step)) {
+      Scored best_move = *s;
+      const double moves[6][3] = {{step, 0, 0}, {-step, 0, 0}, {0, step, 0},
+                                  {0, -step, 0}, {0, 0, yaw_step}, {0, 0, -yaw_step}};
+      for (const auto& m : moves) {
+        if (m[0] == 0.0 && m[1] == 0.0 && m[2] == 0.0) continue;
+        if ((m[0] != 0.0 || m[1] != 0.0) && step < options.refine_min_step_m) continue;
+        if (m[2] != 0.0 && yaw_step < min_yaw_step) continue;
+        const Eigen::Vector2d p = s->position + Eigen::Vector2d(m[0], m[1]);
+        const double h = s->heading + m[2];
+        if (std::abs(h - heading) > max_yaw) continue;
+        if ((p - sensor_position).norm() > options.hypotheses.search_radius_m) continue;
+        if (map.index.BuildingContaining(p).has_value()) continue;
+        const double score = scorer->Score(scored_index, p, h, options.refine_stride);
+        ++used;
+        if (score > best_move.score) best_move = {p, h, score};
+      }
+      if (best_move.score > s->score) {
+        *s = best_move;
+      } else {
+        step *= 0.5;
+        yaw_step *= 0.5;
+      }
+    }
+    evaluations += used;
+  };
+  const int refined = std::min<int>(options.num_refined, static_cast<int>(best.size()));
+  for (int k = 0; k < refined; ++k) {
+    refine(&best[k]);
+    best[k].score = scorer->Score(scored_index, best[k].position, best[k].heading);
+  }
+  std::sort(best.begin(), best.end(), [](const Scored& a, const Scored& b) { return a.score > b.score; });
+  est.timings_ms.emplace_back("refinement", MsSince(start));
+  est.counters["refineEvaluations"] = evaluations;
+
+  const Scored& winner = best.front();
+  est.position = winner.position;
+  est.yaw_correction_rad = winner.heading - heading;
+  est.world_from_cam = RotationZ(-est.yaw_correction_rad) * world_from_cam;
+  est.log_likelihood = winner.score;
+  // The runner-up: the best hypothesis well away from the winner, over refined and screened
+  // (screened scores are coarse estimates of the same sum, comparable by construction).
+  double runner_up = -std::numeric_limits<double>::infinity();
+  const double sep2 = options.runner_up_separation_m * options.runner_up_separation_m;
+  for (const Scored& s : best) {
+    if ((s.position - winner.position).squaredNorm() > sep2) runner_up = std::max(runner_up, s.score);
+  }
+  est.runner_up_log_likelihood = std::isfinite(runner_up) ? runner_up : est.sensor_log_likelihood;
+  est.margin_per_column = (est.log_likelihood - est.runner_up_log_likelihood) / camera.width;
+  est.deficit_per_column = (scorer->UpperBound() - est.log_likelihood) / camera.width;
+  est.confidence =
+      1.0 / (1.0 + std::exp(-(est.margin_per_column - options.confidence_center) /
+                            options.confidence_scale));
+  est.localized = est.confidence >= options.min_confidence;
+  char buffer[200];
+  std::snprintf(buffer, sizeof(buffer),
+                "translation %s: %.1f m from the sensor, yaw %+.2f deg, confidence %.2f",
+                est.localized ? "found" : "unsure, sensor position kept",
+                (est.position - sensor_position).norm(), RadToDeg(est.yaw_correction_rad),
+                est.confidence);
+  est.message = buffer;
+  return est;
+}
+
+}  // namespace citypose

@@ -1,0 +1,132 @@
+#pragma once
+
+// The translation stage (paper §3.2): with the rotation from the orientation stage, the
+// camera's ground-plane position (height fixed above the ground) and a small yaw correction.
+//
+//   1. upright view of the photo (upright_rectification.h);
+//   2. candidate columns: vertical building edges (column_evidence.h);
+//   3. from the sensor position and six starts on a 12.5 m circle around it (paper §3.3): the
+//      corners visible from each start, every column pair x corner pair solved with eq. 9 and
+//      cheaply rejected (translation_hypotheses.h);
+//   4. every hypothesis (and the starts themselves) scored by eq. 10 (pose_scorer.h) on a
+//      coarse column subset; the best distinct ones rescored on all scored columns;
+//   5. pattern search on position and yaw on the likelihood from the best few; most likely wins.
+//
+// The seven starts share one scorer and one hypothesis list (duplicates removed), which is the
+// same as running the pipeline from each start and keeping the most likely result, without
+// scoring a hypothesis twice.
+//
+// Confidence: the likelihood margin between the winner and the best hypothesis farther than
+// runner_up_separation_m from it, per image column (so it does not grow with resolution),
+// through a logistic calibrated on synthetic scenes (bench/translation_eval.cc). A small
+// margin means another place explains the photo almost as well: the stage then says it is
+// unsure and the caller keeps the sensor position.
+
+#include <Eigen/Core>
+#include <functional>
+#include <map>
+#include <opencv2/core/mat.hpp>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "core/base/status.h"
+#include "core/estimate/column_evidence.h"
+#include "core/estimate/pose_scorer.h"
+#include "core/estimate/translation_hypotheses.h"
+#include "core/estimate/upright_rectification.h"
+#include "core/geo/camera.h"
+#include "core/map/local_map.h"
+
+namespace citypose {
+
+// The classifier's output the translation stage needs, in photo pixels.
+//
+// `facade` is the probability that the 2.5D model covers the pixel, which is not quite
+// p(façade): trees, people and cars hide façades and open sky alike, and the map knows none
+// of them, so their mass is uninformative. Providers should pass
+// p(façade) + occluder_share * (p(vegetation) + p(other)), occluder_share ~ 0.5: with plain
+// p(façade) a tree in front of the true façade votes for any pose that puts sky there
+// (measured: 4 of 30 Lower East Side scenes lost to trees this way).
+struct FacadeProbabilityMap {
+  cv::Mat facade;       // CV_32FC1, see above (windows and doors count as façade), photo size
+  cv::Mat window_mask;  // CV_8UC1, non-zero on windows; may be empty
+};
+
+// Produces the map for a photo (the segmenter, or a label image in tests and evaluations).
+using FacadeProbabilityProvider = std::function<StatusOr<FacadeProbabilityMap>(const cv::Mat&)>;
+
+struct TranslationOptions {
+  // The map neighbourhood the scorer needs: every building the photo may show. Photos along an
+  // avenue see façades 300 m away; a model without them scores the truth as "sky there".
+  double map_radius_m = 400.0;
+  UprightOptions upright;
+  ColumnEvidenceOptions columns;
+  TranslationHypothesisOptions hypotheses;
+  PoseScorerOptions scorer;
+  int num_circle_starts = 6;
+  double start_circle_radius_m = 12.5;
+  // Screening: every hypothesis on every coarse_stride-th scored column.
+  int coarse_stride = 4;
+  int max_screened = 8000;  // hypotheses beyond this (weakest column pairs) are dropped
+  // Distinct hypotheses (farther apart than distinct_m) rescored on all scored columns, and
+  // how many of those are refined.
+  int num_rescored = 12;
+  int num_refined = 2;
+  double distinct_m = 1.5;
+  // Pattern search on (x, y, yaw): initial and final steps, and a cap on evaluations.
+  double refine_step_m = 0.5;
+  double refine_min_step_m = 0.04;
+  double refine_yaw_step_deg = 0.4;
+  double refine_min_yaw_step_deg = 0.03;
+  int refine_max_evaluations = 120;
+  // Refinement scores every refine_stride-th scored column (then the result on all of them).
+  int refine_stride = 2;
+  double max_yaw_change_deg = 3.0;
+  // Confidence: margin (nats per image column) to the best hypothesis this far from the
+  // winner, mapped by 1 / (1 + exp(-(margin - center) / scale)).
+  double runner_up_separation_m = 3.0;
+  double confidence_center = 0.5;
+  double confidence_scale = 0.15;
+  // Below this confidence the position is not reported as localized.
+  double min_confidence = 0.5;
+
+  bool IsValid(std::string* error) const;
+};
+
+struct TranslationEstimate {
+  bool localized = false;  // confident enough to replace the sensor position
+  Eigen::Vector2d position = Eigen::Vector2d::Zero();  // most likely (ENU), even when unsure
+  double yaw_correction_rad = 0.0;  // added to the input heading (clockwise from north)
+  Eigen::Matrix3d world_from_cam = Eigen::Matrix3d::Identity();  // input with the yaw applied
+  double log_likelihood = 0.0;         // eq. 10 of the winner (full-image estimate)
+  double runner_up_log_likelihood = 0.0;
+  double sensor_log_likelihood = 0.0;  // at the sensor position with the input rotation
+  double margin_per_column = 0.0;
+  // (PoseScorer::UpperBound() - log_likelihood) / width: what the winner leaves unexplained.
+  double deficit_per_column = 0.0;
+  double confidence = 0.0;
+  std::string message;
+  std::vector<std::pair<std::string, double>> timings_ms;
+  std::map<std::string, double> counters;  // candidateColumns, cornerCandidates, hypotheses...
+};
+
+// Budget check between substages: returns non-OK (DeadlineExceeded / Cancelled) to stop.
+using BudgetCheck = std::function<Status(const char* next_stage)>;
+
+// `photo`: 8-bit grey/BGR/BGRA of camera's size; `probability` in photo pixels;
+// `world_from_cam` the estimated rotation; the camera is camera_height_m above the ground at
+// `sensor_position` (ENU of `map`). Errors: InvalidArgument (options, sizes), the budget
+// check's status. A photo without usable evidence is not an error: localized = false, message.
+StatusOr<TranslationEstimate> EstimateTranslation(
+    const cv::Mat& photo, const FacadeProbabilityMap& probability, const PinholeCamera& camera,
+    const Eigen::Matrix3d& world_from_cam, double camera_height_m,
+    const Eigen::Vector2d& sensor_position, const LocalMap& map, const TranslationOptions& options,
+    const BudgetCheck& check_budget = nullptr);
+
+// The map and window mask from a DESIGN.md §4 label image (tests and evaluations without a
+// classifier): façade and window pixels get p_facade, sky and ground 1 - p_facade, and the
+// classes the model cannot predict (other: people, cars, poles; vegetation; roofs) 0.5.
+FacadeProbabilityMap FacadeProbabilityFromLabels(const cv::Mat& labels, double p_facade = 0.9);
+
+}  // namespace citypose

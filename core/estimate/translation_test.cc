@@ -1,0 +1,378 @@
+// The translation stage (issue 6) on exact synthetic cases: eq. 9 recovers a known translation,
+// the eq. 10 scorer prefers the true pose over shifted ones on a rendered scene, and the whole
+// stage (label-derived p(façade), true then estimated rotation) recovers seeded poses.
+
+#include "core/estimate/translation.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <random>
+
+#include "core/estimate/column_evidence.h"
+#include "core/estimate/localizer.h"
+#include "core/estimate/pose_scorer.h"
+#include "core/estimate/translation_from_two_corners.h"
+#include "core/estimate/translation_hypotheses.h"
+#include "core/estimate/upright_rectification.h"
+#include "core/geo/rotation.h"
+#include "core/map/city_map.h"
+#include "core/map/in_memory_tile_source.h"
+#include "core/synth/camera_sampler.h"
+#include "core/synth/osm_scene_loader.h"
+#include "core/synth/scene_geometry.h"
+#include "core/synth/scene_renderer.h"
+
+namespace citypose {
+namespace {
+
+constexpr double kLat = 40.7203;
+constexpr double kLon = -73.9890;
+
+Building MakeBuilding(uint32_t index, const std::vector<Eigen::Vector2d>& footprint,
+                      double height_m) {
+  const LocalEnuFrame frame(kLat, kLon);
+  Building b;
+  b.index = index;
+  b.source_id = index + 1;
+  b.origin = BuildingOrigin::kSynthetic;
+  b.height_m = height_m;
+  Ring ring;
+  for (const Eigen::Vector2d& p : footprint) {
+    const Wgs84Point w = frame.Wgs84FromEnu({p.x(), p.y(), 0.0});
+    ring.push_back({w.lat, w.lon});
+  }
+  b.rings.push_back(ring);
+  return b;
+}
+
+// An irregular grid of blocks (so no two street views look alike within the search radius),
+// each block two or three buildings of different heights, set back by different amounts.
+std::vector<Building> City() {
+  std::vector<Building> out;
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> height(9.0, 30.0);
+  std::uniform_real_distribution<double> jitter(-3.0, 3.0);
+  const double xs[] = {-130, -82, -40, 6, 50, 98};
+  const double ys[] = {-125, -76, -30, 14, 60, 104};
+  for (int i = 0; i + 1 < 6; ++i) {
+    for (int j = 0; j + 1 < 6; ++j) {
+      const double x0 = xs[i] + 7 + jitter(rng), x1 = xs[i + 1] - 7 + jitter(rng);
+      const double y0 = ys[j] + 7 + jitter(rng), y1 = ys[j + 1] - 7 + jitter(rng);
+      // Split along x into parts with their own front line (set-backs make corners).
+      const int parts = 2 + (i + j) % 2;
+      for (int k = 0; k < parts; ++k) {
+        const double a = x0 + (x1 - x0) * k / parts + (k > 0 ? 1.0 : 0.0);
+        const double b = x0 + (x1 - x0) * (k + 1) / parts;
+        const double inset = (k % 2) * 2.5;
+        out.push_back(MakeBuilding(static_cast<uint32_t>(out.size()),
+                                   {{a, y0 + inset}, {b, y0 + inset}, {b, y1 - inset}, {a, y1 - inset}},
+                                   height(rng)));
+      }
+    }
+  }
+  return out;
+}
+
+const CityMap& TestMap() {
+  static const CityMap* map = [] {
+    StatusOr<std::shared_ptr<InMemoryTileSource>> source = InMemoryTileSource::Create(City());
+    EXPECT_TRUE(source.ok()) << source.status().ToString();
+    StatusOr<CityMap> city = CityMap::Create(*source);
+    EXPECT_TRUE(city.ok()) << city.status().ToString();
+    return new CityMap(std::move(city).value());
+  }();
+  return *map;
+}
+
+// The city for the renderer, with its streets (where the camera sampler stands people).
+const SceneGeometry& Geometry() {
+  static const SceneGeometry* geometry = [] {
+    SceneModel model = SceneModelFromBuildings(LocalEnuFrame(kLat, kLon), City());
+    for (double x : {-130.0, -82.0, -40.0, 6.0, 50.0, 98.0}) {
+      model.streets.push_back({{{x, -140.0}, {x, 120.0}}, 4.0, true});
+    }
+    for (double y : {-125.0, -76.0, -30.0, 14.0, 60.0, 104.0}) {
+      model.streets.push_back({{{-145.0, y}, {115.0, y}}, 4.0, true});
+    }
+    StatusOr<SceneGeometry> g = SceneGeometry::Build(std::move(model));
+    EXPECT_TRUE(g.ok()) << g.status().ToString();
+    return new SceneGeometry(std::move(g).value());
+  }();
+  return *geometry;
+}
+
+struct Scene {
+  PinholeCamera camera;
+  CameraPose truth;  // in the ENU frame at (kLat, kLon)
+  RenderedScene render;
+};
+
+// A camera-sampler view (the paper's sensor noise) rendered without clutter.
+struct SampledScene {
+  Scene scene;
+  SampledView view;
+};
+SampledScene Sample(uint64_t seed) {
+  CameraSamplerOptions camera;
+  camera.long_side_px = 640;
+  camera.short_side_px = 480;
+  camera.portrait_probability = 0.0;
+  StatusOr<SampledView> v = SampleView(Geometry(), camera, {}, {}, seed);
+  EXPECT_TRUE(v.ok()) << v.status().ToString();
+  SampledScene out;
+  out.view = *v;
+  out.scene.camera = v->camera;
+  out.scene.truth = v->truth;
+  RenderOptions options;
+  options.photometric.enabled = false;
+  StatusOr<RenderedScene> r = RenderScene(Geometry(), {}, v->truth, v->camera, options, nullptr, seed);
+  EXPECT_TRUE(r.ok()) << r.status().ToString();
+  out.scene.render = std::move(r).value();
+  return out;
+}
+
+LatLon ToLatLon(const Eigen::Vector2d& p) {
+  const Wgs84Point w = LocalEnuFrame(kLat, kLon).Wgs84FromEnu({p.x(), p.y(), 0.0});
+  return {w.lat, w.lon};
+}
+
+TEST(TranslationFromTwoCornersTest, RecoversAKnownTranslationExactly) {
+  const Eigen::Vector2d t(3.25, -7.5);
+  const double heading = DegToRad(37.0);
+  const double fx = 800.0, cx = 511.5;
+  // Corners placed on the rays of columns 200 and 850 at depths 14 and 31.
+  const Eigen::Vector2d d1 = ColumnBearing(heading, 200.0, fx, cx);
+  const Eigen::Vector2d d2 = ColumnBearing(heading, 850.0, fx, cx);
+  const Eigen::Vector2d c1 = t + 14.0 * d1;
+  const Eigen::Vector2d c2 = t + 31.0 * d2;
+  const std::optional<TwoCornerSolution> s = TranslationFromTwoCorners(d1, c1, d2, c2);
+  ASSERT_TRUE(s.has_value());
+  EXPECT_NEAR(s->position.x(), t.x(), 1e-9);
+  EXPECT_NEAR(s->position.y(), t.y(), 1e-9);
+  EXPECT_NEAR(s->depth1, 14.0, 1e-9);
+  EXPECT_NEAR(s->depth2, 31.0, 1e-9);
+}
+
+TEST(TranslationFromTwoCornersTest, RejectsDegenerateAndBehindCases) {
+  const Eigen::Vector2d d(0.2, 1.0);
+  // Parallel bearings: singular.
+  EXPECT_FALSE(TranslationFromTwoCorners(d, {2, 10}, d, {4, 20}).has_value());
+  // Coincident corners.
+  EXPECT_FALSE(TranslationFromTwoCorners(d, {2, 10}, {-0.3, 1.0}, {2, 10}).has_value());
+  // Swapped corners (left-right order violated): the solution puts a corner behind.
+  const Eigen::Vector2d d1(-0.3, 1.0), d2(0.3, 1.0);
+  const Eigen::Vector2d c1 = 10.0 * d1, c2 = 10.0 * d2;
+  ASSERT_TRUE(TranslationFromTwoCorners(d1, c1, d2, c2).has_value());
+  EXPECT_FALSE(TranslationFromTwoCorners(d1, c2, d2, c1).has_value());
+  // Non-finite.
+  EXPECT_FALSE(TranslationFromTwoCorners({NAN, 1.0}, c1, d2, c2).has_value());
+}
+
+TEST(UprightViewTest, VerticalLinesBecomeColumns) {
+  const PinholeCamera camera = PinholeCamera::FromHorizontalFov(640, 480, 60.0);
+  const Eigen::Matrix3d r = WorldFromCamFromHeadingPitchRoll({75.0, 12.0, -3.0});
+  StatusOr<UprightView> view = MakeUprightView(camera, r);
+  ASSERT_TRUE(view.ok()) << view.status().ToString();
+  EXPECT_NEAR(RadToDeg(view->heading_rad), 75.0, 1e-9);
+  // A vertical 3D line 20 m ahead: its photo projections map to one upright column.
+  const Eigen::Vector3d base = 20.0 * Eigen::Vector3d(std::sin(DegToRad(80.0)),
+                                                      std::cos(DegToRad(80.0)), 0.0);
+  double u0 = NAN;
+  for (double z = -1.0; z <= 12.0; z += 1.3) {
+    const Eigen::Vector3d x_cam = r.transpose() * (base + Eigen::Vector3d(0, 0, z - 1.6));
+    const std::optional<Eigen::Vector2d> px = camera.Project(x_cam);
+    ASSERT_TRUE(px.has_value());
+    const Eigen::Vector3d h = view->upright_from_photo * Eigen::Vector3d(px->x(), px->y(), 1.0);
+    if (std::isnan(u0)) u0 = h.x() / h.z();
+    EXPECT_NEAR(h.x() / h.z(), u0, 1e-6);
+  }
+  // That column's bearing is the line's direction.
+  const Eigen::Vector2d d = ColumnBearing(view->heading_rad, u0, view->camera.fx, view->camera.cx);
+  EXPECT_NEAR(std::atan2(d.x(), d.y()), DegToRad(80.0), 1e-9);
+}
+
+TEST(ColumnEvidenceTest, FindsTheVerticalEdgesOfASyntheticFacade) {
+  // Two bright façade bands on a dark background, windows in between with strong edges.
+  cv::Mat grey(200, 300, CV_8U, cv::Scalar(40));
+  cv::Mat p(200, 300, CV_32F, cv::Scalar(0.1));
+  cv::Mat windows(200, 300, CV_8U, cv::Scalar(0));
+  cv::rectangle(grey, cv::Rect(50, 40, 80, 160), cv::Scalar(170), cv::FILLED);
+  cv::rectangle(grey, cv::Rect(180, 70, 70, 130), cv::Scalar(120), cv::FILLED);
+  cv::rectangle(p, cv::Rect(50, 40, 80, 160), cv::Scalar(0.9), cv::FILLED);
+  cv::rectangle(p, cv::Rect(180, 70, 70, 130), cv::Scalar(0.9), cv::FILLED);
+  for (int x = 60; x < 120; x += 20) {
+    cv::rectangle(grey, cv::Rect(x, 60, 8, 20), cv::Scalar(0), cv::FILLED);
+    cv::rectangle(windows, cv::Rect(x - 1, 59, 10, 22), cv::Scalar(255), cv::FILLED);
+  }
+  // Texture noise so the Gamma fit sees a spread of column sums.
+  cv::Mat noise(200, 300, CV_8U);
+  cv::randu(noise, 0, 12);
+  grey += noise;
+  StatusOr<ColumnEvidence> e = ComputeColumnEvidence(grey, p, windows, cv::Mat());
+  ASSERT_TRUE(e.ok()) << e.status().ToString();
+  std::vector<int> expected = {50, 129, 180, 249};
+  for (int u : expected) {
+    bool found = false;
+    for (int c : e->columns) found |= std::abs(c - u) <= 1;
+    EXPECT_TRUE(found) << "edge at column " << u << " missed";
+  }
+  for (int c : e->columns) {
+    EXPECT_FALSE(c > 58 && c < 122) << "window edge at column " << c << " selected";
+  }
+  EXPECT_GT(e->gamma_shape, 0.0);
+  EXPECT_GT(e->threshold, 0.0);
+}
+
+TEST(PoseScorerTest, PrefersTheTruePoseOverShiftedOnes) {
+  const SampledScene sampled = Sample(1);
+  const Scene& scene = sampled.scene;
+  const Eigen::Vector2d position = scene.truth.cam_in_world.head<2>();
+  StatusOr<LocalMap> local = TestMap().QueryNeighbourhood(ToLatLon(position), 200.0);
+  ASSERT_TRUE(local.ok()) << local.status().ToString();
+  StatusOr<UprightView> view = MakeUprightView(scene.camera, scene.truth.world_from_cam);
+  ASSERT_TRUE(view.ok());
+  const FacadeProbabilityMap prob = FacadeProbabilityFromLabels(scene.render.label);
+  const cv::Mat up = WarpToUpright(prob.facade, *view, cv::INTER_LINEAR);
+  StatusOr<PoseScorer> scorer =
+      PoseScorer::Create(up, UprightValidMask(prob.facade.size(), *view), view->camera, 1.6);
+  ASSERT_TRUE(scorer.ok()) << scorer.status().ToString();
+  const double truth = scorer->Score(local->index, {0.0, 0.0}, view->heading_rad);
+  for (double shift : {0.5, 1.0, 2.0, 5.0}) {
+    for (int k = 0; k < 8; ++k) {
+      const double a = k * std::numbers::pi / 4;
+      const Eigen::Vector2d p = shift * Eigen::Vector2d(std::cos(a), std::sin(a));
+      if (local->index.BuildingContaining(p).has_value()) continue;
+      EXPECT_LT(scorer->Score(local->index, p, view->heading_rad), truth)
+          << "shift " << shift << " m at " << k * 45 << " deg";
+    }
+  }
+  for (double dyaw : {-1.0, -0.3, 0.3, 1.0}) {
+    EXPECT_LT(scorer->Score(local->index, {0.0, 0.0}, view->heading_rad + DegToRad(dyaw)), truth);
+  }
+  // The coarse screen agrees with the full score's ranking of truth vs a 5 m shift.
+  EXPECT_GT(scorer->Score(local->index, {0.0, 0.0}, view->heading_rad, 4),
+            scorer->Score(local->index, {5.0, 0.0}, view->heading_rad, 4));
+}
+
+// Eq. 9 on the detected columns and the map's corners puts a hypothesis next to the truth
+// whenever the photo shows two building corners; most sampled views do.
+TEST(TranslationHypothesesTest, TheTruePositionIsAmongTheHypotheses) {
+  constexpr int kScenes = 6;
+  int found = 0;
+  for (int k = 0; k < kScenes; ++k) {
+    const SampledScene sampled = Sample(300 + k);
+    const Scene& scene = sampled.scene;
+    const Eigen::Vector2d sensor = sampled.view.sensor_position.head<2>();
+    StatusOr<LocalMap> local = TestMap().QueryNeighbourhood(ToLatLon(sensor), 150.0);
+    ASSERT_TRUE(local.ok());
+    const Eigen::Vector2d truth =
+        local->frame.EnuFromWgs84(ToLatLon(scene.truth.cam_in_world.head<2>())).head<2>();
+    StatusOr<UprightView> view = MakeUprightView(scene.camera, scene.truth.world_from_cam);
+    ASSERT_TRUE(view.ok());
+    cv::Mat grey;
+    cv::cvtColor(scene.render.photo, grey, cv::COLOR_BGR2GRAY);
+    const FacadeProbabilityMap prob = FacadeProbabilityFromLabels(scene.render.label);
+    StatusOr<ColumnEvidence> e = ComputeColumnEvidence(
+        WarpToUpright(grey, *view, cv::INTER_LINEAR, true),
+        WarpToUpright(prob.facade, *view, cv::INTER_LINEAR, true),
+        WarpToUpright(prob.window_mask, *view, cv::INTER_NEAREST),
+        UprightValidMask(grey.size(), *view));
+    ASSERT_TRUE(e.ok());
+    std::vector<TranslationHypothesis> hyps;
+    HypothesisStats stats;
+    for (const Eigen::Vector2d& start : {Eigen::Vector2d(0, 0), Eigen::Vector2d(12.5, 0),
+                                         Eigen::Vector2d(-12.5, 0), Eigen::Vector2d(0, 12.5),
+                                         Eigen::Vector2d(0, -12.5)}) {
+      GenerateTranslationHypotheses(*local, start, {0.0, 0.0}, view->heading_rad, view->camera,
+                                    e->columns, {}, 0, &hyps, &stats);
+    }
+    double nearest = 1e9;
+    for (const TranslationHypothesis& h : hyps) {
+      nearest = std::min(nearest, (h.position - truth).norm());
+      EXPECT_LE(h.position.norm(), 28.0 + 1e-9);
+      EXPECT_FALSE(local->index.BuildingContaining(h.position).has_value());
+    }
+    std::printf("scene %d: %zu columns, %d corners, %zu hypotheses, nearest %.2f m\n", k,
+                e->columns.size(), stats.corners, hyps.size(), nearest);
+    if (nearest < 0.5) ++found;
+  }
+  EXPECT_GE(found, kScenes / 2);
+}
+
+// The whole stage on seeded camera-sampler scenes (sensor noise like the paper's phone), with
+// the true rotation. Not every view shows two building corners, so the bar is on the share
+// recovered, and on confident answers being right.
+TEST(TranslationTest, RecoversSeededPosesWithTheTrueRotation) {
+  constexpr int kScenes = 8;
+  int within_half_m = 0;
+  int localized = 0;
+  for (int k = 0; k < kScenes; ++k) {
+    const SampledScene s = Sample(100 + k);
+    const Eigen::Vector2d sensor = s.view.sensor_position.head<2>();
+    StatusOr<LocalMap> local = TestMap().QueryNeighbourhood(ToLatLon(sensor), 150.0);
+    ASSERT_TRUE(local.ok());
+    const Eigen::Vector2d truth =
+        local->frame.EnuFromWgs84(ToLatLon(s.scene.truth.cam_in_world.head<2>())).head<2>();
+    const FacadeProbabilityMap prob = FacadeProbabilityFromLabels(s.scene.render.label);
+    StatusOr<TranslationEstimate> est = EstimateTranslation(
+        s.scene.render.photo, prob, s.scene.camera, s.scene.truth.world_from_cam, 1.6,
+        Eigen::Vector2d::Zero(), *local, {});
+    ASSERT_TRUE(est.ok()) << est.status().ToString();
+    const double error = (est->position - truth).norm();
+    if (error < 0.5) ++within_half_m;
+    if (est->localized) {
+      ++localized;
+      EXPECT_LT(error, 1.0) << "scene " << k << " confident but wrong: " << est->message;
+    }
+    EXPECT_LT(std::abs(RadToDeg(est->yaw_correction_rad)), 1.0) << "scene " << k;
+    std::printf("scene %d: sensor %.1f m off, error %.2f m, %s\n", k,
+                s.view.sensor_position_error_m, error, est->message.c_str());
+  }
+  EXPECT_GE(within_half_m, kScenes * 5 / 8);
+  EXPECT_GE(localized, kScenes / 2);
+}
+
+// The same through Localize(): the estimated rotation (orientation stage), then translation.
+TEST(TranslationTest, LocalizeRecoversSeededPosesWithTheEstimatedRotation) {
+  constexpr int kScenes = 8;
+  int good = 0;
+  int localized = 0;
+  for (int k = 0; k < kScenes; ++k) {
+    const SampledScene s = Sample(200 + k);
+    LocalizeQuery query;
+    query.image = s.scene.render.photo;
+    query.camera = s.scene.camera;
+    query.sensor.position = ToLatLon(s.view.sensor_position.head<2>());
+    query.sensor.world_from_cam = WorldFromCamFromHeadingPitchRoll(s.view.sensor_hpr);
+    LocalizerOptions options;
+    const cv::Mat label = s.scene.render.label;
+    options.facade_probability = [label](const cv::Mat&) -> StatusOr<FacadeProbabilityMap> {
+      return FacadeProbabilityFromLabels(label);
+    };
+    StatusOr<LocalizeResult> result = Localize(query, TestMap(), options);
+    ASSERT_TRUE(result.ok()) << result.status().ToString();
+    const double error =
+        GeodesicDistanceM(result->position, ToLatLon(s.scene.truth.cam_in_world.head<2>()));
+    const double rotation_error =
+        RotationAngleBetweenDeg(result->world_from_cam, s.scene.truth.world_from_cam);
+    if (result->status == LocalizeStatus::kLocalized) {
+      ++localized;
+      EXPECT_LT(error, 1.5) << "scene " << k << " localized but wrong: " << result->message;
+      EXPECT_GT(result->counters.at("translationHypotheses"), 0.0);
+    }
+    if (error < 1.0 && rotation_error < 1.0) ++good;
+    std::printf("scene %d: sensor %.1f m / %.1f deg off, error %.2f m / %.2f deg, %s\n", k,
+                s.view.sensor_position_error_m, s.view.sensor_rotation_error_deg, error,
+                rotation_error, result->message.c_str());
+  }
+  EXPECT_GE(good, kScenes / 2);
+  EXPECT_GE(localized, kScenes / 2);
+}
+
+}  // namespace
+}  // namespace citypose
