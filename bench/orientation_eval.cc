@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <opencv2/core/utility.hpp>
 #include <string>
 #include <vector>
 
@@ -21,11 +22,16 @@ namespace {
 struct Config {
   std::string label;
   LineDetector detector = LineDetector::kLsd;
-  double working_scale = 1.0;
+  double working_scale = 1.0;  // 0: LineSegmentOptions{} as is
   double resize = 1.0;
   bool labelled = false;
   yud::FacadeMap map = yud::FacadeMap::kManhattan;
 };
+
+double LoadAverage() {
+  double load[3] = {0.0, 0.0, 0.0};
+  return getloadavg(load, 3) < 0 ? -1.0 : load[0];
+}
 
 double Percentile(std::vector<double> v, double q) {
   if (v.empty()) return 0.0;
@@ -89,6 +95,8 @@ int Main(int argc, char** argv) {
     }
   }
   if (trials < 1) trials = 1;
+  // One core, as the goal is stated: OpenCV would otherwise parallelise resize / colour code.
+  cv::setNumThreads(1);
   std::string error;
   if (!orientation.IsValid(&error)) {
     std::fprintf(stderr, "invalid options: %s\n", error.c_str());
@@ -107,12 +115,15 @@ int Main(int argc, char** argv) {
   configs.push_back({"labelled segments", LineDetector::kLsd, 1.0, 1.0, true});
   configs.push_back({"LSD", LineDetector::kLsd, 1.0, 1.0, false});
   configs.push_back({"FLD", LineDetector::kFastLineDetector, 1.0, 1.0, false});
+  configs.push_back({"default", LineDetector::kLsd, 0.0, 1.0, false});
   if (!quick) {
     configs.push_back({"LSD", LineDetector::kLsd, 1.0, up, false});
     configs.push_back({"LSD", LineDetector::kLsd, 0.625, up, false});
+    configs.push_back({"LSD", LineDetector::kLsd, 0.5625, up, false});
     configs.push_back({"LSD", LineDetector::kLsd, 0.5, up, false});
     configs.push_back({"FLD", LineDetector::kFastLineDetector, 1.0, up, false});
     configs.push_back({"FLD", LineDetector::kFastLineDetector, 0.625, up, false});
+    configs.push_back({"default", LineDetector::kLsd, 0.0, up, false});
   }
   const size_t plain = configs.size();
   for (size_t i = 0; i < plain; ++i) {  // the same with a ray-cast façade map
@@ -127,19 +138,24 @@ int Main(int argc, char** argv) {
       photos->size(), trials, seed);
   std::printf(
       "Errors in degrees; vertical = angle between estimated and true up; rotation = "
-      "angle of R_est^T R_true. Times: medians in ms (p95 of the total), one thread.\n\n");
+      "angle of R_est^T R_true. Times: thread CPU ms with OpenCV on one thread, medians (p95 "
+      "of the total); load average %.1f while measuring. 'default' = LineSegmentOptions{}.\n\n",
+      LoadAverage());
   std::printf(
       "| %-17s | %-5s | %-9s | %-11s | vert med | <1   | <2   | rot med | <1   | <2   "
-      "| found v/y   | lines | vert | yaw  | total | p95   |\n",
+      "| found v/y       | lines | vert | yaw  | total | p95   |\n",
       "segments", "scale", "image", "map");
   std::printf(
       "|-------------------|-------|-----------|-------------|----------|------|------|-"
-      "--------|------|------|-------------|-------|------|------|-------|-------|\n");
+      "--------|------|------|-----------------|-------|------|------|-------|-------|\n");
   for (const Config& c : configs) {
     yud::RunOptions options;
     options.orientation = orientation;
-    options.lines.detector = c.detector;
-    options.lines.working_scale = c.working_scale;
+    if (c.working_scale > 0.0) {  // otherwise the defaults, whatever they are
+      options.lines.detector = c.detector;
+      options.lines.working_scale = c.working_scale;
+      options.lines.max_working_side_px = 1 << 16;
+    }
     options.labelled_segments = c.labelled;
     options.resize = c.resize;
     options.map = c.map;
@@ -162,12 +178,20 @@ int Main(int argc, char** argv) {
     const std::string image = std::to_string(static_cast<int>(std::lround(w * c.resize))) + "x" +
                               std::to_string(static_cast<int>(std::lround(h * c.resize)));
     char scale[16];
-    std::snprintf(scale, sizeof(scale), "%.3g", c.working_scale);
+    const LineSegmentOptions defaults;
+    const double effective_scale =
+        c.working_scale > 0.0 ? c.working_scale
+                              : std::min(defaults.working_scale, defaults.max_working_side_px /
+                                                                     (std::max(w, h) * c.resize));
+    std::snprintf(scale, sizeof(scale), "%.3g", effective_scale);
+    const std::string label = c.working_scale > 0.0
+                                  ? c.label
+                                  : c.label + " (" + LineDetectorName(defaults.detector) + ")";
     char found[32];
     std::snprintf(found, sizeof(found), "%d/%d of %zu", found_v, found_y, samples.size());
     std::printf(
         "| %-17s | %-5s | %-9s | %-11s | %8.3f | %3.0f%% | %3.0f%% | %7.3f | %3.0f%% | "
-        "%3.0f%% | %-11s | %5.1f | %4.1f | %4.1f | %5.1f | %5.1f |\n",
+        "%3.0f%% | %-15s | %5.1f | %4.1f | %4.1f | %5.1f | %5.1f |\n",
         c.label.c_str(), c.labelled ? "-" : scale, image.c_str(), MapName(c.map),
         yud::Median(vertical), 100 * yud::ShareBelow(vertical, 1.0),
         100 * yud::ShareBelow(vertical, 2.0), yud::Median(rotation),

@@ -17,8 +17,8 @@
 
 #include <Eigen/Core>
 #include <algorithm>
-#include <chrono>
 #include <cmath>
+#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -123,9 +123,10 @@ struct Sample {
   double vertical_error_deg = 0.0;  // angle between the estimated and true up
   double rotation_error_deg = 0.0;  // angle of R_est^T R_true
   double sensor_rotation_error_deg = 0.0;
+  // Thread CPU times, ms.
   double lines_ms = 0.0;
   double vertical_ms = 0.0;
-  double yaw_ms = 0.0;
+  double yaw_ms = 0.0;  // with the joint refinement
   int segments = 0;
 };
 
@@ -140,11 +141,17 @@ inline Eigen::Matrix3d TrueWorldFromCam(const Photo& p, double heading_rad) {
   return RotationZ(heading_rad) * world_from_cam;
 }
 
+// This thread's CPU time, ms: on a shared machine wall time measures the neighbours' load, CPU
+// time what one core spends on the stage.
+inline double ThreadCpuMs() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return t.tv_sec * 1e3 + t.tv_nsec * 1e-6;
+}
+
 inline std::vector<Sample> Run(const std::vector<Photo>& photos, const RunOptions& options) {
-  using Clock = std::chrono::steady_clock;
-  auto ms_since = [](Clock::time_point t) {
-    return std::chrono::duration<double, std::milli>(Clock::now() - t).count();
-  };
+  using Clock = double;
+  auto ms_since = [](Clock t) { return ThreadCpuMs() - t; };
   std::vector<Sample> samples;
   std::mt19937 rng(options.seed);
   std::normal_distribution<double> tilt(0.0, options.tilt_sigma_deg);
@@ -175,7 +182,7 @@ inline std::vector<Sample> Run(const std::vector<Photo>& photos, const RunOption
       const Eigen::Matrix3d sensor = WorldFromCamFromHeadingPitchRoll(hpr);
       sample.sensor_rotation_error_deg = RotationAngleBetweenDeg(sensor, truth);
 
-      Clock::time_point start = Clock::now();
+      Clock start = ThreadCpuMs();
       std::vector<LineSegment> segments;
       if (options.labelled_segments) {
         segments = labelled;
@@ -186,7 +193,7 @@ inline std::vector<Sample> Run(const std::vector<Photo>& photos, const RunOption
       sample.lines_ms = ms_since(start);
       sample.segments = static_cast<int>(segments.size());
 
-      start = Clock::now();
+      start = ThreadCpuMs();
       StatusOr<VerticalEstimate> vertical =
           EstimateVerticalVanishingPoint(segments, camera, sensor, options.orientation.vertical);
       sample.vertical_ms = ms_since(start);
@@ -200,7 +207,7 @@ inline std::vector<Sample> Run(const std::vector<Photo>& photos, const RunOption
       const Eigen::Vector3d n0 = truth * p.h0_in_cam;
       const Eigen::Vector2d ex = Eigen::Vector2d(n0.x(), n0.y()).normalized();
       const Eigen::Vector2d ey(-ex.y(), ex.x());
-      start = Clock::now();
+      start = ThreadCpuMs();
       StatusOr<YawEstimate> yaw = InvalidArgumentError("no map");
       if (options.map == FacadeMap::kManhattan) {
         const std::vector<HorizontalLine> lines =

@@ -34,9 +34,12 @@ struct LineSegmentOptions {
   double working_scale = 1.0;
   // Segments shorter than this (in input-image pixels) are dropped.
   double min_length_px = 0.0;
-  // Images whose longer side exceeds this are downscaled further before detection so one large
-  // upload cannot stall a worker (LSD costs about 300 ms at 1920x1080 on one core).
-  int max_working_side_px = 1280;
+  // Images whose longer side exceeds this are downscaled further before detection: LSD's cost
+  // grows with the pixel count (one core: 28 ms at 640x480, 65 ms at 1024x768, ~300 ms at
+  // 1920x1080) while the orientation stage's accuracy barely moves down to 640 px (York Urban,
+  // 1024x768 input: rotation median 0.85 deg at full size, 0.84 at 640 px, but only 80% under
+  // 2 deg at 512 px against 88% at 640; bench/orientation_eval.cc).
+  int max_working_side_px = 640;
 
   bool IsValid(std::string* error) const;
 };
