@@ -3,7 +3,8 @@ citypose_add_module(citypose_base ${CMAKE_CURRENT_SOURCE_DIR}/base DEPS Threads:
 citypose_add_module(citypose_geo ${CMAKE_CURRENT_SOURCE_DIR}/geo DEPS citypose_base Eigen3::Eigen citypose_geographiclib)
 citypose_add_module(citypose_map ${CMAKE_CURRENT_SOURCE_DIR}/map DEPS citypose_geo citypose_osmium ZLIB::ZLIB)
 citypose_add_module(citypose_vision ${CMAKE_CURRENT_SOURCE_DIR}/vision
-                    DEPS citypose_geo opencv_core opencv_imgproc opencv_ximgproc)
+                    DEPS citypose_geo opencv_core opencv_imgproc opencv_ximgproc opencv_imgcodecs
+                         opencv_ml opencv_dnn)
 citypose_add_module(citypose_estimate ${CMAKE_CURRENT_SOURCE_DIR}/estimate
                     DEPS citypose_map citypose_vision opencv_core opencv_imgproc)
 citypose_add_module(citypose_synth ${CMAKE_CURRENT_SOURCE_DIR}/synth DEPS citypose_map opencv_core opencv_imgproc opencv_imgcodecs)

@@ -29,3 +29,17 @@ if(CITYPOSE_BUILD_TESTS)
   set_tests_properties(tools/mapbuild_missing_input PROPERTIES
                        PASS_REGULAR_EXPRESSION "cannot import .*no-such-file.osm")
 endif()
+
+# Segmentation (issue 5): training from LabelMeFacade, and labelling one photo.
+citypose_add_tool(citypose-train-seg train_seg_main.cc citypose_vision)
+citypose_add_tool(citypose-segment segment_main.cc citypose_vision opencv_imgcodecs)
+target_compile_definitions(citypose-segment PRIVATE CITYPOSE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+if(CITYPOSE_BUILD_TESTS)
+  # A missing segmenter model is a clear start-up error, not a crash.
+  add_test(NAME tools/segment_missing_model
+           COMMAND citypose-segment ${CMAKE_CURRENT_BINARY_DIR}/no-photo.jpg
+                   --out ${CMAKE_CURRENT_BINARY_DIR}/never-written.png
+                   --model ${CMAKE_CURRENT_BINARY_DIR}/no-such-model.yml.gz)
+  set_tests_properties(tools/segment_missing_model PROPERTIES
+                       PASS_REGULAR_EXPRESSION "NOT_FOUND: segmenter model .*no-such-model.yml.gz does not exist")
+endif()

@@ -1,0 +1,288 @@
+// citypose-eval-seg: scores the segmenters on the LabelMeFacade val split (never used for
+// training) and prints tables: per-class IoU and pixel accuracy per backend, façade-vs-rest IoU
+// of p(façade) > 0.5 (the decision eq. 10 effectively makes), median time per 1024x768 photo on
+// one core, and a reliability table of p(façade) (eq. 10 uses log p, so calibration matters).
+//
+//   citypose-eval-seg [--data DIR] [--model FILE] [--enet-model FILE] [--backends patch,enet]
+//                     [--limit N] [--enet-limit N] [--timing-runs N]
+
+#include <algorithm>
+#include <array>
+#include <boost/program_options.hpp>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <ctime>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <opencv2/core.hpp>
+#include <opencv2/core/utility.hpp>
+#include <opencv2/imgproc.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "core/vision/enet_segmenter.h"
+#include "core/vision/patch_classifier_segmenter.h"
+#include "core/vision/segmentation_data.h"
+
+namespace po = boost::program_options;
+
+namespace citypose {
+namespace {
+
+constexpr int kBins = 10;
+
+struct Evaluation {
+  std::string name;
+  int photos = 0;
+  SegmentationConfusion confusion;
+  int64_t facade_tp = 0, facade_fp = 0, facade_fn = 0;  // p(façade) > 0.5 vs truth 1|6
+  std::array<int64_t, kBins> bin_count{};
+  std::array<double, kBins> bin_p_sum{};
+  std::array<int64_t, kBins> bin_facade{};
+  std::vector<double> times_ms;      // wall clock at 1024x768
+  std::vector<double> cpu_times_ms;  // process CPU time: what one free core would take
+  std::string working;
+};
+
+void Score(const SegmentationResult& result, const cv::Mat& truth, Evaluation* eval) {
+  const cv::Mat labels = result.LabelsAt(truth.size());
+  eval->confusion.Add(truth, labels);
+  const cv::Mat p = result.ProbabilityAt(SegClass::kFacade, truth.size());
+  for (int y = 0; y < truth.rows; ++y) {
+    const uint8_t* t = truth.ptr<uint8_t>(y);
+    const float* pf = p.ptr<float>(y);
+    for (int x = 0; x < truth.cols; ++x) {
+      const bool is_facade = t[x] == 1 || t[x] == 6;
+      const bool said_facade = pf[x] > 0.5f;
+      eval->facade_tp += is_facade && said_facade;
+      eval->facade_fp += !is_facade && said_facade;
+      eval->facade_fn += is_facade && !said_facade;
+      const int bin = std::clamp(static_cast<int>(pf[x] * kBins), 0, kBins - 1);
+      ++eval->bin_count[bin];
+      eval->bin_p_sum[bin] += pf[x];
+      eval->bin_facade[bin] += is_facade;
+    }
+  }
+}
+
+std::string Fmt(double v) {
+  if (std::isnan(v)) return "   n/a";
+  char buf[16];
+  std::snprintf(buf, sizeof(buf), "%6.3f", v);
+  return buf;
+}
+
+double ProcessCpuMs() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
+}
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return std::nan("");
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+}  // namespace
+}  // namespace citypose
+
+int main(int argc, char** argv) {
+  using namespace citypose;
+  std::string data_dir =
+      std::string(CITYPOSE_SOURCE_DIR) + "/../shared/data/segmentation/labelmefacade";
+  std::string model = std::string(CITYPOSE_SOURCE_DIR) + "/" + kDefaultPatchModelRelativePath;
+  std::string enet_model =
+      std::string(CITYPOSE_SOURCE_DIR) + "/../shared/data/models/enet-cityscapes/enet-model.net";
+  std::string backends = "patch,enet";
+  int limit = 0, enet_limit = 0, timing_runs = 20;
+  double smoothing = PatchClassifierOptions{}.smoothing_sigma_cells;
+  int refine = PatchClassifierOptions{}.edge_refinement_factor;
+  double refine_eps = PatchClassifierOptions{}.edge_refinement_eps;
+  po::options_description desc("citypose-eval-seg: segmenters on the LabelMeFacade val split");
+  desc.add_options()("help,h", "this help")("data", po::value(&data_dir),
+                                            "LabelMeFacade directory")("model", po::value(&model),
+                                                                       "patch segmenter model")(
+      "enet-model", po::value(&enet_model), "ENet Torch7 model")("backends", po::value(&backends),
+                                                                 "comma-separated: patch, enet")(
+      "limit", po::value(&limit), "score only the first N val photos (0 = all 400)")(
+      "enet-limit", po::value(&enet_limit),
+      "score ENet on only the first N of those (it takes about 1 s a photo; 0 = same as --limit)")(
+      "smoothing", po::value(&smoothing), "patch segmenter smoothing sigma (cells; <0: model's)")(
+      "refine", po::value(&refine), "patch segmenter edge refinement factor (0 = off)")(
+      "refine-eps", po::value(&refine_eps), "patch segmenter guided filter eps")(
+      "timing-runs", po::value(&timing_runs), "timed runs per backend at 1024x768");
+  po::variables_map vm;
+  try {
+    po::store(po::parse_command_line(argc, argv, desc), vm);
+    if (vm.count("help") != 0) {
+      std::cout << desc << "\n";
+      return 0;
+    }
+    po::notify(vm);
+  } catch (const po::error& e) {
+    std::cerr << "citypose-eval-seg: " << e.what() << "\n";
+    return 2;
+  }
+  // One core, as the timing goal says; also keeps this benchmark off the other engineers' CPUs.
+  cv::setNumThreads(1);
+
+  StatusOr<std::vector<std::string>> stems = ReadSegmentationSplit(data_dir, "val.txt");
+  if (!stems.ok()) {
+    std::cerr << "citypose-eval-seg: " << stems.status().ToString() << "\n";
+    return 1;
+  }
+  if (limit > 0 && static_cast<size_t>(limit) < stems->size()) stems->resize(limit);
+
+  std::vector<std::unique_ptr<Segmenter>> segmenters;
+  std::vector<int> photo_limits;
+  std::stringstream list(backends);
+  for (std::string b; std::getline(list, b, ',');) {
+    if (b == "patch") {
+      PatchClassifierOptions options;
+      options.model_path = model;
+      options.smoothing_sigma_cells = smoothing;
+      options.edge_refinement_factor = refine;
+      options.edge_refinement_eps = refine_eps;
+      auto s = PatchClassifierSegmenter::Create(options);
+      if (!s.ok()) {
+        std::cerr << "citypose-eval-seg: " << s.status().ToString() << "\n";
+        return 1;
+      }
+      segmenters.push_back(std::move(s).value());
+      photo_limits.push_back(static_cast<int>(stems->size()));
+    } else if (b == "enet") {
+      EnetOptions options;
+      options.model_path = enet_model;
+      auto s = EnetSegmenter::Create(options);
+      if (!s.ok()) {
+        std::cerr << "citypose-eval-seg: skipping enet: " << s.status().ToString() << "\n";
+        continue;
+      }
+      segmenters.push_back(std::move(s).value());
+      photo_limits.push_back(enet_limit > 0 ? std::min<int>(enet_limit, stems->size())
+                                            : static_cast<int>(stems->size()));
+    } else {
+      std::cerr << "citypose-eval-seg: unknown backend '" << b << "'\n";
+      return 2;
+    }
+  }
+
+  std::vector<Evaluation> evals(segmenters.size());
+  cv::Mat timing_photo;
+  for (size_t i = 0; i < stems->size(); ++i) {
+    StatusOr<LabelledPhoto> photo = ReadLabelMeFacadePhoto(data_dir, (*stems)[i]);
+    if (!photo.ok()) {
+      std::cerr << "citypose-eval-seg: " << photo.status().ToString() << "\n";
+      return 1;
+    }
+    if (timing_photo.empty())
+      cv::resize(photo->bgr, timing_photo, {1024, 768}, 0, 0, cv::INTER_LINEAR);
+    for (size_t s = 0; s < segmenters.size(); ++s) {
+      if (static_cast<int>(i) >= photo_limits[s]) continue;
+      StatusOr<SegmentationResult> result = segmenters[s]->Segment(photo->bgr);
+      if (!result.ok()) {
+        std::cerr << "citypose-eval-seg: " << segmenters[s]->name() << " on " << (*stems)[i] << ": "
+                  << result.status().ToString() << "\n";
+        return 1;
+      }
+      Score(*result, photo->labels, &evals[s]);
+      ++evals[s].photos;
+    }
+    if ((i + 1) % 20 == 0 || i + 1 == stems->size()) {
+      std::fprintf(stderr, "scored %zu / %zu\n", i + 1, stems->size());
+    }
+  }
+  for (size_t s = 0; s < segmenters.size(); ++s) {
+    Evaluation& e = evals[s];
+    e.name = segmenters[s]->name();
+    // ENet takes about a second a run: a few runs give its median well enough.
+    const int runs = e.name == "enet" ? std::min(timing_runs, 3) : timing_runs;
+    for (int r = 0; r < runs + 1; ++r) {
+      const auto start = std::chrono::steady_clock::now();
+      const double cpu_start = ProcessCpuMs();
+      StatusOr<SegmentationResult> result = segmenters[s]->Segment(timing_photo);
+      const double cpu_ms = ProcessCpuMs() - cpu_start;
+      const double ms =
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+              .count();
+      if (!result.ok()) return 1;
+      if (r > 0) {  // the first run warms caches and allocators
+        e.times_ms.push_back(ms);
+        e.cpu_times_ms.push_back(cpu_ms);
+      }
+      e.working = std::to_string(result->working_size.width) + "x" +
+                  std::to_string(result->working_size.height);
+    }
+  }
+
+  std::printf("LabelMeFacade val split (%s), OpenCV threads: 1\n", data_dir.c_str());
+  std::printf(
+      "IoU per class (window merged into facade except in 'window'); acc = pixel accuracy\n\n");
+  std::printf("%-8s %6s %6s %6s %6s %6s %6s %6s %6s %7s %8s %8s %8s %8s %8s\n", "backend", "photos",
+              "facade", "sky", "roof", "veg", "ground", "other", "window", "acc", "acc(+w)",
+              "f>0.5", "wall ms", "cpu ms", "working");
+  for (const Evaluation& e : evals) {
+    const SegmentationConfusion& c = e.confusion;
+    const double facade_iou =
+        static_cast<double>(e.facade_tp) /
+        static_cast<double>(std::max<int64_t>(1, e.facade_tp + e.facade_fp + e.facade_fn));
+    std::printf("%-8s %6d %s %s %s %s %s %s %s %7.3f %8.3f %8.3f %8.1f %8.1f %8s\n", e.name.c_str(),
+                e.photos, Fmt(c.MergedIoU(1)).c_str(), Fmt(c.MergedIoU(2)).c_str(),
+                Fmt(c.MergedIoU(3)).c_str(), Fmt(c.MergedIoU(4)).c_str(),
+                Fmt(c.MergedIoU(5)).c_str(), Fmt(c.MergedIoU(0)).c_str(), Fmt(c.IoU(6)).c_str(),
+                c.MergedPixelAccuracy(), c.PixelAccuracy(), facade_iou, Median(e.times_ms),
+                Median(e.cpu_times_ms), e.working.c_str());
+  }
+  std::printf(
+      "\n'acc' merges window into facade (the paper's classes); 'acc(+w)' scores all 7 ids.\n");
+  std::printf("'f>0.5' = IoU of p(facade) > 0.5 against facade+window (façade-vs-rest).\n");
+  std::printf("roof is n/a: LabelMeFacade has no roof class.\n");
+  std::printf(
+      "wall/cpu ms: median Segment() on a 1024x768 photo, one thread (cpu = process\n"
+      "CPU time, i.e. without waiting for other processes on a shared machine).\n");
+
+  for (const Evaluation& e : evals) {
+    std::printf("\nConfusion, %s: row = truth, fraction of its pixels per predicted id\n",
+                e.name.c_str());
+    std::printf("%-11s", "truth\\pred");
+    for (int p = 0; p < kNumSegLabelIds; ++p) {
+      std::printf(" %7.7s", SegClassName(static_cast<SegClass>(p)));
+    }
+    std::printf("\n");
+    for (int t = 0; t < kNumSegLabelIds; ++t) {
+      int64_t row = 0;
+      for (int p = 0; p < kNumSegLabelIds; ++p) row += e.confusion.count(t, p);
+      if (row == 0) continue;
+      std::printf("%-11s", SegClassName(static_cast<SegClass>(t)));
+      for (int p = 0; p < kNumSegLabelIds; ++p) {
+        std::printf(" %7.3f",
+                    static_cast<double>(e.confusion.count(t, p)) / static_cast<double>(row));
+      }
+      std::printf("\n");
+    }
+  }
+  for (const Evaluation& e : evals) {
+    std::printf("\nReliability of p(facade), %s (all val pixels of %d photos)\n", e.name.c_str(),
+                e.photos);
+    std::printf("%-11s %12s %10s %10s\n", "p bin", "pixels", "mean p", "facade");
+    double ece = 0.0;
+    int64_t total = 0;
+    for (int b = 0; b < kBins; ++b) total += e.bin_count[b];
+    for (int b = 0; b < kBins; ++b) {
+      if (e.bin_count[b] == 0) continue;
+      const double mean_p = e.bin_p_sum[b] / static_cast<double>(e.bin_count[b]);
+      const double freq =
+          static_cast<double>(e.bin_facade[b]) / static_cast<double>(e.bin_count[b]);
+      ece += std::abs(mean_p - freq) * static_cast<double>(e.bin_count[b]) /
+             static_cast<double>(std::max<int64_t>(1, total));
+      std::printf("[%.1f, %.1f%c %12lld %10.3f %10.3f\n", b / 10.0, (b + 1) / 10.0,
+                  b == kBins - 1 ? ']' : ')', static_cast<long long>(e.bin_count[b]), mean_p, freq);
+    }
+    std::printf("expected calibration error %.3f\n", ece);
+  }
+  return 0;
+}

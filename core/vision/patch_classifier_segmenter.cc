@@ -1,0 +1,815 @@
+#include "core/vision/patch_classifier_segmenter.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <limits>
+#include <numeric>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/ml.hpp>
+#include <opencv2/ximgproc/edge_filter.hpp>
+#include <random>
+
+#include "core/vision/segmentation_data.h"
+
+namespace citypose {
+namespace internal {
+
+// One tree node of the flattened forest. Internal: var >= 0, go left when x[var] <= threshold.
+// Leaf: var < 0 and `left` is the index of the output (kForestLabels) it votes for.
+struct FlatForest {
+  std::vector<int32_t> var;
+  std::vector<float> threshold;
+  std::vector<int32_t> left;
+  std::vector<int32_t> right;
+  std::vector<int32_t> roots;
+};
+
+}  // namespace internal
+
+namespace {
+
+using internal::FlatForest;
+
+constexpr const char* kModelFormat = "citypose-patch-segmenter";
+constexpr int kModelVersion = 1;
+
+// Channels summed by integral images.
+enum Channel { kL = 0, kU, kV, kMag, kOrient0, kLSquared = kOrient0 + 6, kNumChannels };
+constexpr int kNumMeanChannels = kLSquared;  // L, u, v, magnitude, 6 orientation bins
+constexpr int kNumOrientations = 6;
+
+// Boxes around a cell centre, in working pixels at working_long_side 512 and stride 8 (they
+// scale with both). {x0, y0, x1, y1} relative to the centre; kToEdge reaches the photo's border.
+struct Box {
+  float x0, y0, x1, y1;
+};
+constexpr float kToEdge = 1e6f;
+constexpr std::array<Box, 8> kBoxes = {{
+    {-4, -4, 4, 4},         // the cell itself
+    {-12, -12, 12, 12},     // close context: window frames, leaves
+    {-32, -32, 32, 32},     // wide context: which surface the cell is part of
+    {-64, -8, 64, 8},       // horizontal strip: façade rows, horizon, kerb lines run sideways
+    {-16, -80, 16, -16},    // above: façade below sky, ground below façade
+    {-16, 16, 16, 80},      // below
+    {-4, -kToEdge, 4, -4},  // the column up to the top: above a sky pixel there is only sky
+    {-4, 4, 4, kToEdge},    // the column down to the bottom: below ground there is only ground
+}};
+// Means of every mean-channel per box, L std dev in the first two boxes, the orientation
+// histogram of box 1 normalised by its magnitude sum (texture independent of contrast), the row
+// position, the photo's mean L/u/v, and box 1's L relative to the photo's mean (trees cannot
+// subtract two features).
+constexpr int kFeatureCount =
+    static_cast<int>(kBoxes.size()) * kNumMeanChannels + 2 + kNumOrientations + 1 + 3 + 1;
+
+// Forest outputs: our label ids (façade wall, window as separate outputs).
+constexpr std::array<int, 6> kForestLabels = {0, 1, 2, 4, 5, 6};
+
+cv::Size WorkingSize(cv::Size input, const PatchFeatureOptions& options) {
+  const double scale =
+      static_cast<double>(options.working_long_side) / std::max(input.width, input.height);
+  const int s = options.stride;
+  const int w = std::max(1, static_cast<int>(std::lround(input.width * scale / s))) * s;
+  const int h = std::max(1, static_cast<int>(std::lround(input.height * scale / s))) * s;
+  return {w, h};
+}
+
+cv::Mat ToBgr(const cv::Mat& image) {
+  if (image.channels() == 3) return image;
+  cv::Mat bgr;
+  cv::cvtColor(image, bgr, image.channels() == 1 ? cv::COLOR_GRAY2BGR : cv::COLOR_BGRA2BGR);
+  return bgr;
+}
+
+Status CheckImage(const cv::Mat& image) {
+  if (image.empty()) return InvalidArgumentError("image is empty");
+  if (image.depth() != CV_8U ||
+      (image.channels() != 1 && image.channels() != 3 && image.channels() != 4)) {
+    return InvalidArgumentError("image must be 8-bit grey, BGR or BGRA");
+  }
+  return Status::Ok();
+}
+
+// Unsigned gradient orientation in six 30-degree bins (an edge is the same edge whichever side
+// is brighter), by comparisons with tan 30 and tan 60 instead of an atan per pixel.
+int OrientationBin(float fx, float fy) {
+  if (fy < 0.0f || (fy == 0.0f && fx < 0.0f)) {
+    fx = -fx;
+    fy = -fy;
+  }
+  constexpr float kTan30 = 0.57735027f, kTan60 = 1.7320508f;
+  const float ax = std::abs(fx);
+  const int quadrant_bin = fy < kTan30 * ax ? 0 : (fy < kTan60 * ax ? 1 : 2);
+  return fx >= 0.0f ? quadrant_bin : kNumOrientations - 1 - quadrant_bin;
+}
+
+PatchFeatures ComputeFeatures(const cv::Mat& bgr, const PatchFeatureOptions& options) {
+  PatchFeatures out;
+  out.working_size = WorkingSize(bgr.size(), options);
+  out.grid_size = {out.working_size.width / options.stride,
+                   out.working_size.height / options.stride};
+  cv::Mat working;
+  // INTER_AREA averages whole pixels when shrinking (anti-aliased); LINEAR when enlarging.
+  const bool shrinking = out.working_size.area() < bgr.size().area();
+  cv::resize(bgr, working, out.working_size, 0, 0, shrinking ? cv::INTER_AREA : cv::INTER_LINEAR);
+  out.working_bgr = working;
+  // 8-bit Luv (OpenCV's table-driven path, several times faster than float); the forest only
+  // compares values, so the channel scaling does not matter.
+  cv::Mat luv;
+  cv::cvtColor(working, luv, cv::COLOR_BGR2Luv);
+  cv::Mat lightness;
+  cv::extractChannel(luv, lightness, 0);
+  cv::Mat gx, gy;
+  cv::Sobel(lightness, gx, CV_16S, 1, 0, 3);
+  cv::Sobel(lightness, gy, CV_16S, 0, 1, 3);
+
+  // One pass accumulates every channel into blocks of half a cell: every box edge lies on a
+  // block, so box sums come from integral images (stride/2)^2 times smaller than the photo.
+  const int w = out.working_size.width, h = out.working_size.height;
+  const int block = options.stride / 2;
+  const int bw = w / block, bh = h / block;
+  cv::Mat block_sums = cv::Mat::zeros(bh, bw, CV_64FC(kNumChannels));
+  for (int y = 0; y < h; ++y) {
+    const cv::Vec3b* pixel = luv.ptr<cv::Vec3b>(y);
+    const int16_t* dx = gx.ptr<int16_t>(y);
+    const int16_t* dy = gy.ptr<int16_t>(y);
+    double* row = block_sums.ptr<double>(y / block);
+    for (int x = 0; x < w; ++x) {
+      double* acc = row + (x / block) * kNumChannels;
+      const double l = pixel[x][0];
+      acc[kL] += l;
+      acc[kU] += pixel[x][1];
+      acc[kV] += pixel[x][2];
+      acc[kLSquared] += l * l;
+      const float fx = dx[x], fy = dy[x];
+      const float mag = std::sqrt(fx * fx + fy * fy);
+      acc[kMag] += mag;
+      if (mag > 0.0f) acc[kOrient0 + OrientationBin(fx, fy)] += mag;
+    }
+  }
+  cv::Mat block_means = block_sums / static_cast<double>(block * block);
+  std::array<cv::Mat, kNumChannels> planes;
+  cv::split(block_means, planes.data());
+  std::array<cv::Mat, kNumChannels> integral;
+  for (int c = 0; c < kNumChannels; ++c) cv::integral(planes[c], integral[c], CV_64F);
+
+  std::array<double, 3> global_mean{};
+  for (int c = 0; c < 3; ++c) global_mean[c] = integral[c].at<double>(bh, bw) / (bw * bh);
+
+  // Box offsets in blocks: working pixels scale with the working size; the cell box with the
+  // stride.
+  const float to_blocks = static_cast<float>(options.working_long_side) / 512.0f / block;
+  const float cell_to_blocks = static_cast<float>(options.stride) / 8.0f / block;
+  out.samples.create(out.grid_size.area(), kFeatureCount, CV_32F);
+  for (int gy_i = 0; gy_i < out.grid_size.height; ++gy_i) {
+    for (int gx_i = 0; gx_i < out.grid_size.width; ++gx_i) {
+      // The cell's centre in block units: cells are two blocks wide.
+      const float cx = 2.0f * gx_i + 1.0f;
+      const float cy = 2.0f * gy_i + 1.0f;
+      float* f = out.samples.ptr<float>(gy_i * out.grid_size.width + gx_i);
+      int k = 0;
+      std::array<double, kNumChannels> box1{};
+      std::array<double, 2> l_std{};
+      for (size_t b = 0; b < kBoxes.size(); ++b) {
+        const float s = b == 0 ? cell_to_blocks : to_blocks;
+        auto edge = [s](float centre, float offset) {
+          if (offset >= kToEdge) return std::numeric_limits<int>::max() / 2;
+          if (offset <= -kToEdge) return std::numeric_limits<int>::min() / 2;
+          return static_cast<int>(std::lround(centre + offset * s));
+        };
+        int x0 = edge(cx, kBoxes[b].x0), x1 = edge(cx, kBoxes[b].x1);
+        int y0 = edge(cy, kBoxes[b].y0), y1 = edge(cy, kBoxes[b].y1);
+        // Clamp to the photo; a box entirely outside shrinks to the nearest border row/column,
+        // so "above" at the top row describes the top edge (the row feature says where it is).
+        x0 = std::clamp(x0, 0, bw - 1);
+        y0 = std::clamp(y0, 0, bh - 1);
+        x1 = std::clamp(x1, x0 + 1, bw);
+        y1 = std::clamp(y1, y0 + 1, bh);
+        const double inv_area = 1.0 / ((x1 - x0) * (y1 - y0));
+        std::array<double, kNumChannels> mean;
+        for (int c = 0; c < kNumChannels; ++c) {
+          const cv::Mat& ii = integral[c];
+          mean[c] = (ii.at<double>(y1, x1) - ii.at<double>(y0, x1) - ii.at<double>(y1, x0) +
+                     ii.at<double>(y0, x0)) *
+                    inv_area;
+        }
+        for (int c = 0; c < kNumMeanChannels; ++c) f[k++] = static_cast<float>(mean[c]);
+        if (b < 2) l_std[b] = std::sqrt(std::max(0.0, mean[kLSquared] - mean[kL] * mean[kL]));
+        if (b == 1) box1 = mean;
+      }
+      f[k++] = static_cast<float>(l_std[0]);
+      f[k++] = static_cast<float>(l_std[1]);
+      double orient_sum = 1e-3;
+      for (int o = 0; o < kNumOrientations; ++o) orient_sum += box1[kOrient0 + o];
+      for (int o = 0; o < kNumOrientations; ++o) {
+        f[k++] = static_cast<float>(box1[kOrient0 + o] / orient_sum);
+      }
+      f[k++] = cy / static_cast<float>(bh);
+      for (int c = 0; c < 3; ++c) f[k++] = static_cast<float>(global_mean[c]);
+      f[k++] = static_cast<float>(box1[kL] - global_mean[0]);
+    }
+  }
+  return out;
+}
+
+// Vote counts per output for one feature row.
+void ForestVotes(const FlatForest& forest, const float* sample,
+                 std::array<int, kForestLabels.size()>* votes) {
+  votes->fill(0);
+  for (int32_t root : forest.roots) {
+    int32_t n = root;
+    while (forest.var[n] >= 0) {
+      n = sample[forest.var[n]] <= forest.threshold[n] ? forest.left[n] : forest.right[n];
+    }
+    ++(*votes)[forest.left[n]];
+  }
+}
+
+// Calibrated probabilities of the forest outputs: (fraction + floor)^(1/T), normalised.
+void Calibrate(const std::array<int, kForestLabels.size()>& votes, int num_trees,
+               double temperature, double floor, std::array<float, kForestLabels.size()>* p) {
+  double sum = 0.0;
+  std::array<double, kForestLabels.size()> q;
+  for (size_t i = 0; i < votes.size(); ++i) {
+    q[i] = std::pow(static_cast<double>(votes[i]) / num_trees + floor, 1.0 / temperature);
+    sum += q[i];
+  }
+  for (size_t i = 0; i < votes.size(); ++i) (*p)[i] = static_cast<float>(q[i] / sum);
+}
+
+int OutputOfLabel(int label) {
+  for (size_t i = 0; i < kForestLabels.size(); ++i) {
+    if (kForestLabels[i] == label) return static_cast<int>(i);
+  }
+  return -1;
+}
+
+constexpr int kOutputs = static_cast<int>(kForestLabels.size());
+
+// Votes per cell and output (cells x kOutputs, row-major).
+std::vector<int> GridVotes(const FlatForest& forest, const PatchFeatures& features) {
+  const int cells = features.grid_size.area();
+  // Tree by tree over all cells: a tree's top levels stay in cache for the whole grid, which
+  // is several times faster than walking every tree per cell once the forest exceeds the cache.
+  std::vector<int> votes(static_cast<size_t>(cells) * kOutputs, 0);
+  const int32_t* var = forest.var.data();
+  const float* threshold = forest.threshold.data();
+  const int32_t* left = forest.left.data();
+  const int32_t* right = forest.right.data();
+  for (int32_t root : forest.roots) {
+    for (int cell = 0; cell < cells; ++cell) {
+      const float* sample = features.samples.ptr<float>(cell);
+      int32_t n = root;
+      while (var[n] >= 0) n = sample[var[n]] <= threshold[n] ? left[n] : right[n];
+      ++votes[static_cast<size_t>(cell) * kOutputs + left[n]];
+    }
+  }
+  return votes;
+}
+
+std::array<cv::Mat, kForestLabels.size()> ProbabilitiesFromVotes(const std::vector<int>& votes,
+                                                                 cv::Size grid, int trees,
+                                                                 double temperature, double floor,
+                                                                 double sigma) {
+  const int cells = grid.area();
+  std::array<cv::Mat, kForestLabels.size()> maps;
+  for (cv::Mat& m : maps) m.create(grid, CV_32F);
+  std::array<int, kForestLabels.size()> cell_votes;
+  std::array<float, kForestLabels.size()> p;
+  const int width = grid.width;
+  for (int cell = 0; cell < cells; ++cell) {
+    std::copy_n(&votes[static_cast<size_t>(cell) * kOutputs], kOutputs, cell_votes.begin());
+    Calibrate(cell_votes, trees, temperature, floor, &p);
+    for (int k = 0; k < kOutputs; ++k) maps[k].at<float>(cell / width, cell % width) = p[k];
+  }
+  if (sigma > 0.0) {
+    // Neighbouring cells vote together (removes isolated errors). Linear, so the maps still
+    // sum to 1.
+    for (cv::Mat& m : maps) {
+      cv::GaussianBlur(m, m, cv::Size(0, 0), sigma, 0.0, cv::BORDER_REPLICATE);
+    }
+  }
+  return maps;
+}
+
+// Calibrated, smoothed probabilities of the six forest outputs on the whole grid: what Segment
+// serves, and what the training calibration is fitted on, so the two cannot drift apart.
+std::array<cv::Mat, kForestLabels.size()> OutputProbabilities(const FlatForest& forest,
+                                                              const PatchFeatures& features,
+                                                              double temperature, double floor,
+                                                              double sigma) {
+  return ProbabilitiesFromVotes(GridVotes(forest, features), features.grid_size,
+                                static_cast<int>(forest.roots.size()), temperature, floor, sigma);
+}
+
+// The ml module's trees flattened into arrays: compact on disk, and a tight loop at run time
+// (RTrees::getVotes costs a call per tree and sample).
+StatusOr<FlatForest> Flatten(const cv::ml::RTrees& rtrees) {
+  FlatForest flat;
+  const std::vector<cv::ml::DTrees::Node>& nodes = rtrees.getNodes();
+  const std::vector<cv::ml::DTrees::Split>& splits = rtrees.getSplits();
+  std::vector<int32_t> new_index(nodes.size(), -1);
+  for (int root : rtrees.getRoots()) {
+    // Depth-first copy of each tree so siblings sit close together in memory.
+    std::vector<int> stack = {root};
+    flat.roots.push_back(static_cast<int32_t>(flat.var.size()));
+    std::vector<std::pair<int, int>> order;  // old node, new index
+    while (!stack.empty()) {
+      const int old = stack.back();
+      stack.pop_back();
+      new_index[old] = static_cast<int32_t>(flat.var.size());
+      order.emplace_back(old, new_index[old]);
+      flat.var.push_back(-1);
+      flat.threshold.push_back(0.0f);
+      flat.left.push_back(-1);
+      flat.right.push_back(-1);
+      const cv::ml::DTrees::Node& node = nodes[old];
+      if (node.left >= 0) {
+        stack.push_back(node.right);
+        stack.push_back(node.left);
+      }
+    }
+    for (const auto& [old, idx] : order) {
+      const cv::ml::DTrees::Node& node = nodes[old];
+      if (node.left < 0) {
+        const int output = OutputOfLabel(static_cast<int>(std::lround(node.value)));
+        if (output < 0) return InternalError("forest leaf votes for an unknown class");
+        flat.left[idx] = output;
+        continue;
+      }
+      const cv::ml::DTrees::Split& split = splits[node.split];
+      // Every feature is declared VAR_ORDERED in the training data, so splits are thresholds.
+      flat.var[idx] = split.varIdx;
+      flat.threshold[idx] = split.c;
+      // OpenCV goes left when value <= c, right otherwise; `inversed` swaps the branches.
+      flat.left[idx] = new_index[split.inversed ? node.right : node.left];
+      flat.right[idx] = new_index[split.inversed ? node.left : node.right];
+    }
+  }
+  return flat;
+}
+
+template <typename T>
+cv::Mat AsMat(const std::vector<T>& v) {
+  return cv::Mat(v, /*copyData=*/true);
+}
+
+Status WriteModel(const std::string& path, const FlatForest& forest,
+                  const PatchFeatureOptions& features, double temperature, double floor,
+                  const PatchTrainingReport& report, uint64_t seed) {
+  // Written next to the target and renamed so a crash never leaves half a model in place.
+  const std::string tmp = path + ".tmp.yml.gz";
+  try {
+    cv::FileStorage fs(tmp, cv::FileStorage::WRITE | cv::FileStorage::BASE64);
+    if (!fs.isOpened()) return NotFoundError("cannot write model " + tmp);
+    fs << "format" << kModelFormat;
+    fs << "version" << kModelVersion;
+    fs << "feature_version" << kPatchFeatureVersion;
+    fs << "feature_count" << kFeatureCount;
+    fs << "working_long_side" << features.working_long_side;
+    fs << "stride" << features.stride;
+    fs << "labels" << std::vector<int>(kForestLabels.begin(), kForestLabels.end());
+    fs << "temperature" << temperature;
+    fs << "vote_floor" << floor;
+    fs << "smoothing_sigma_cells" << report.smoothing_sigma_cells;
+    fs << "trained_from"
+       << "LabelMeFacade train.txt (non-commercial/research use only)";
+    fs << "train_photos" << report.photos;
+    fs << "train_samples" << report.samples;
+    fs << "seed" << std::to_string(seed);
+    fs << "roots" << AsMat(forest.roots);
+    fs << "var" << AsMat(forest.var);
+    fs << "threshold" << AsMat(forest.threshold);
+    fs << "left" << AsMat(forest.left);
+    fs << "right" << AsMat(forest.right);
+    fs.release();
+  } catch (const cv::Exception& e) {
+    return InternalError(std::string("cannot write model: ") + e.what());
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) return InternalError("cannot move model into place at " + path + ": " + ec.message());
+  return Status::Ok();
+}
+
+template <typename T>
+bool ReadVector(const cv::FileNode& node, std::vector<T>* out) {
+  cv::Mat m;
+  node >> m;
+  if (m.empty() || m.cols != 1 || m.type() != cv::DataType<T>::type) return false;
+  out->assign(m.ptr<T>(), m.ptr<T>() + m.rows);
+  return true;
+}
+
+// Samples, labels and photo index of random cells from each photo (and its mirror image).
+struct CellSet {
+  std::vector<float> values;  // row-major, kFeatureCount per cell
+  const float* row(int r) const { return values.data() + static_cast<size_t>(r) * kFeatureCount; }
+  std::vector<int> outputs;  // index into kForestLabels
+  std::vector<int> photo;
+};
+
+}  // namespace
+
+int PatchFeatureCount() { return kFeatureCount; }
+
+bool PatchFeatureOptions::IsValid(std::string* error) const {
+  auto fail = [error](const char* message) {
+    if (error != nullptr) *error = message;
+    return false;
+  };
+  if (working_long_side < 64 || working_long_side > 4096) {
+    return fail("segmenter working_long_side must be in [64, 4096]");
+  }
+  // Box sums use blocks of half a cell.
+  if (stride < 2 || stride > 64 || stride % 2 != 0) {
+    return fail("segmenter stride must be even and in [2, 64]");
+  }
+  return true;
+}
+
+bool PatchTrainingOptions::IsValid(std::string* error) const {
+  auto fail = [error](const char* message) {
+    if (error != nullptr) *error = message;
+    return false;
+  };
+  if (!features.IsValid(error)) return false;
+  if (num_trees < 1 || num_trees > 1000) return fail("num_trees must be in [1, 1000]");
+  if (max_depth < 1 || max_depth > 30) return fail("max_depth must be in [1, 30]");
+  if (min_sample_count < 1) return fail("min_sample_count must be >= 1");
+  if (cells_per_photo < 1) return fail("cells_per_photo must be >= 1");
+  if (!(calibration_fraction > 0.0 && calibration_fraction < 0.9)) {
+    return fail("calibration_fraction must be in (0, 0.9)");
+  }
+  return true;
+}
+
+bool PatchClassifierOptions::IsValid(std::string* error) const {
+  auto fail = [error](const char* message) {
+    if (error != nullptr) *error = message;
+    return false;
+  };
+  if (model_path.empty()) return fail("segmenter model_path is empty");
+  if (edge_refinement_factor < 0 || edge_refinement_factor > 16) {
+    return fail("segmenter edge_refinement_factor must be in [0, 16]");
+  }
+  if (!(edge_refinement_eps > 0.0 && edge_refinement_eps < 1.0)) {
+    return fail("segmenter edge_refinement_eps must be in (0, 1)");
+  }
+  if (!(smoothing_sigma_cells <= 10.0)) {
+    return fail("segmenter smoothing_sigma_cells must be <= 10 (negative: the model's)");
+  }
+  return true;
+}
+
+StatusOr<PatchFeatures> ExtractPatchFeatures(const cv::Mat& image,
+                                             const PatchFeatureOptions& options) {
+  std::string error;
+  if (!options.IsValid(&error)) return InvalidArgumentError(error);
+  if (Status s = CheckImage(image); !s.ok()) return s;
+  try {
+    return ComputeFeatures(ToBgr(image), options);
+  } catch (const cv::Exception& e) {
+    return InternalError(std::string("patch features failed: ") + e.what());
+  }
+}
+
+StatusOr<PatchTrainingReport> TrainPatchClassifier(
+    const std::string& data_dir, const std::vector<std::string>& stems,
+    const PatchTrainingOptions& options, const std::string& out_path,
+    const std::function<void(const char*, double)>& progress) {
+  std::string error;
+  if (!options.IsValid(&error)) return InvalidArgumentError(error);
+  if (stems.size() < 2) return InvalidArgumentError("training needs at least two photos");
+  const auto start = std::chrono::steady_clock::now();
+  auto report_progress = [&progress](const char* phase, double fraction) {
+    if (progress) progress(phase, fraction);
+  };
+  std::mt19937_64 rng(options.seed);
+  // OpenCV's forest draws its bootstrap samples and split variables from theRNG().
+  cv::theRNG().state = options.seed;
+
+  // Calibration photos: a forest grown without them votes on all their cells, and the
+  // temperature, floor and smoothing that minimise the held-out log loss of the served maps
+  // are kept for the final forest (grown on every photo).
+  std::vector<int> photo_order(stems.size());
+  std::iota(photo_order.begin(), photo_order.end(), 0);
+  std::shuffle(photo_order.begin(), photo_order.end(), rng);
+  const size_t held = std::max<size_t>(
+      1, static_cast<size_t>(std::lround(options.calibration_fraction * stems.size())));
+  std::vector<bool> is_held(stems.size(), false);
+  for (size_t i = 0; i < held; ++i) is_held[photo_order[i]] = true;
+  struct HeldPhoto {
+    PatchFeatures features;
+    cv::Mat outputs;  // CV_8U forest output per cell, 255 = unlabelled
+  };
+  std::vector<HeldPhoto> held_photos;
+
+  CellSet cells;
+  cells.values.reserve(stems.size() * options.cells_per_photo * 2 * kFeatureCount);
+  for (size_t i = 0; i < stems.size(); ++i) {
+    StatusOr<LabelledPhoto> photo = ReadLabelMeFacadePhoto(data_dir, stems[i]);
+    if (!photo.ok()) return photo.status();
+    for (int flip = 0; flip < 2; ++flip) {
+      // Mirrored photos are as real as the originals (streets have no handedness): twice the
+      // data at the cost of one more feature pass.
+      cv::Mat bgr = photo->bgr, labels = photo->labels;
+      if (flip == 1) {
+        cv::flip(photo->bgr, bgr, 1);
+        cv::flip(photo->labels, labels, 1);
+      }
+      StatusOr<PatchFeatures> features = ExtractPatchFeatures(bgr, options.features);
+      if (!features.ok()) return features.status();
+      std::vector<int> order(features->grid_size.area());
+      std::iota(order.begin(), order.end(), 0);
+      std::shuffle(order.begin(), order.end(), rng);
+      order.resize(std::min<size_t>(order.size(), options.cells_per_photo));
+      const double sx = static_cast<double>(labels.cols) / features->working_size.width;
+      const double sy = static_cast<double>(labels.rows) / features->working_size.height;
+      if (is_held[i] && flip == 0) {
+        HeldPhoto h;
+        h.outputs.create(features->grid_size, CV_8U);
+        for (int gy = 0; gy < features->grid_size.height; ++gy) {
+          for (int gx = 0; gx < features->grid_size.width; ++gx) {
+            const int px = std::min(labels.cols - 1,
+                                    static_cast<int>(options.features.stride * (gx + 0.5) * sx));
+            const int py = std::min(labels.rows - 1,
+                                    static_cast<int>(options.features.stride * (gy + 0.5) * sy));
+            const int output = OutputOfLabel(labels.at<uint8_t>(py, px));
+            h.outputs.at<uint8_t>(gy, gx) = static_cast<uint8_t>(output < 0 ? 255 : output);
+          }
+        }
+        h.features = *features;
+        held_photos.push_back(std::move(h));
+      }
+      for (int cell : order) {
+        const int gx = cell % features->grid_size.width, gy = cell / features->grid_size.width;
+        // The label at the cell centre: the pixel whose area contains it in the input photo.
+        const int px =
+            std::min(labels.cols - 1, static_cast<int>(options.features.stride * (gx + 0.5) * sx));
+        const int py =
+            std::min(labels.rows - 1, static_cast<int>(options.features.stride * (gy + 0.5) * sy));
+        const int output = OutputOfLabel(labels.at<uint8_t>(py, px));
+        if (output < 0) continue;
+        const float* f = features->samples.ptr<float>(cell);
+        cells.values.insert(cells.values.end(), f, f + kFeatureCount);
+        cells.outputs.push_back(output);
+        cells.photo.push_back(static_cast<int>(i));
+      }
+    }
+    report_progress("features", static_cast<double>(i + 1) / stems.size());
+  }
+
+  auto grow = [&](const std::vector<int>& rows, const char* phase) -> StatusOr<FlatForest> {
+    cv::Mat samples(static_cast<int>(rows.size()), kFeatureCount, CV_32F);
+    cv::Mat responses(static_cast<int>(rows.size()), 1, CV_32S);
+    for (size_t r = 0; r < rows.size(); ++r) {
+      std::copy_n(cells.row(rows[r]), kFeatureCount, samples.ptr<float>(static_cast<int>(r)));
+      responses.at<int>(static_cast<int>(r)) = kForestLabels[cells.outputs[rows[r]]];
+    }
+    cv::Mat var_type(kFeatureCount + 1, 1, CV_8U, cv::Scalar(cv::ml::VAR_ORDERED));
+    var_type.at<uint8_t>(kFeatureCount) = cv::ml::VAR_CATEGORICAL;
+    cv::Ptr<cv::ml::TrainData> data =
+        cv::ml::TrainData::create(samples, cv::ml::ROW_SAMPLE, responses, cv::noArray(),
+                                  cv::noArray(), cv::noArray(), var_type);
+    cv::Ptr<cv::ml::RTrees> rtrees = cv::ml::RTrees::create();
+    rtrees->setMaxDepth(options.max_depth);
+    rtrees->setMinSampleCount(options.min_sample_count);
+    rtrees->setCVFolds(0);
+    rtrees->setUseSurrogates(false);
+    rtrees->setCalculateVarImportance(false);
+    rtrees->setActiveVarCount(0);  // sqrt(feature count), the usual forest choice
+    rtrees->setTermCriteria(cv::TermCriteria(cv::TermCriteria::MAX_ITER, options.num_trees, 0.0));
+    report_progress(phase, 0.0);
+    if (!rtrees->train(data)) return InternalError("forest training failed");
+    report_progress(phase, 1.0);
+    StatusOr<FlatForest> flat = Flatten(*rtrees);
+    if (!flat.ok()) return flat;
+    // The flattened traversal must vote exactly as OpenCV's own trees do.
+    const int checks = std::min(samples.rows, 500);
+    cv::Mat reference;
+    rtrees->getVotes(samples.rowRange(0, checks), reference, 0);
+    for (int r = 0; r < checks; ++r) {
+      std::array<int, kForestLabels.size()> votes;
+      ForestVotes(*flat, samples.ptr<float>(r), &votes);
+      for (int j = 0; j < reference.cols; ++j) {
+        const int output = OutputOfLabel(reference.at<int>(0, j));
+        if (output < 0 || votes[output] != reference.at<int>(r + 1, j)) {
+          return InternalError("flattened forest disagrees with cv::ml::RTrees::getVotes");
+        }
+      }
+    }
+    return flat;
+  };
+
+  std::vector<int> fit_rows, all_rows(cells.outputs.size());
+  std::iota(all_rows.begin(), all_rows.end(), 0);
+  for (size_t r = 0; r < cells.outputs.size(); ++r) {
+    if (!is_held[cells.photo[r]]) fit_rows.push_back(static_cast<int>(r));
+  }
+
+  PatchTrainingReport report;
+  report.photos = static_cast<int>(stems.size());
+  report.samples = static_cast<int>(cells.outputs.size());
+  try {
+    StatusOr<FlatForest> calibration_forest = grow(fit_rows, "forest (calibration)");
+    if (!calibration_forest.ok()) return calibration_forest.status();
+    // Votes do not depend on the calibration: count them once per held-out photo.
+    const int calibration_trees = static_cast<int>(calibration_forest->roots.size());
+    std::vector<std::vector<int>> held_votes;
+    for (const HeldPhoto& h : held_photos) {
+      held_votes.push_back(GridVotes(*calibration_forest, h.features));
+    }
+    auto nll = [&](double t, double floor, double sigma) {
+      double total = 0.0;
+      int64_t n = 0;
+      for (size_t i = 0; i < held_photos.size(); ++i) {
+        const HeldPhoto& h = held_photos[i];
+        const auto maps = ProbabilitiesFromVotes(held_votes[i], h.features.grid_size,
+                                                 calibration_trees, t, floor, sigma);
+        for (int y = 0; y < h.outputs.rows; ++y) {
+          for (int x = 0; x < h.outputs.cols; ++x) {
+            const int k = h.outputs.at<uint8_t>(y, x);
+            if (k == 255) continue;
+            total -= std::log(std::max(1e-6f, maps[k].at<float>(y, x)));
+            ++n;
+          }
+        }
+      }
+      return total / static_cast<double>(std::max<int64_t>(1, n));
+    };
+    report.calibration_nll_before = nll(1.0, 1e-3, 0.0);
+    double best = std::numeric_limits<double>::infinity();
+    int step = 0;
+    const std::array<double, 4> sigmas = {0.0, 0.7, 1.0, 1.5};
+    const std::array<double, 4> floors = {0.001, 0.01, 0.03, 0.1};
+    for (double sigma : sigmas) {
+      for (double floor : floors) {
+        for (double t = 0.3; t <= 2.5 + 1e-9; t += 0.1) {
+          const double v = nll(t, floor, sigma);
+          if (v < best) {
+            best = v;
+            report.temperature = t;
+            report.vote_floor = floor;
+            report.smoothing_sigma_cells = sigma;
+          }
+        }
+        report_progress("calibration", static_cast<double>(++step) /
+                                           static_cast<double>(sigmas.size() * floors.size()));
+      }
+    }
+    report.calibration_nll_after = best;
+
+    StatusOr<FlatForest> forest = grow(all_rows, "forest (final)");
+    if (!forest.ok()) return forest.status();
+    report.seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    if (Status s = WriteModel(out_path, *forest, options.features, report.temperature,
+                              report.vote_floor, report, options.seed);
+        !s.ok()) {
+      return s;
+    }
+  } catch (const cv::Exception& e) {
+    return InternalError(std::string("forest training failed: ") + e.what());
+  }
+  return report;
+}
+
+StatusOr<std::unique_ptr<PatchClassifierSegmenter>> PatchClassifierSegmenter::Create(
+    const PatchClassifierOptions& options) {
+  std::string error;
+  if (!options.IsValid(&error)) return InvalidArgumentError(error);
+  const std::string& path = options.model_path;
+  if (!std::filesystem::exists(path)) {
+    return NotFoundError("segmenter model " + path +
+                         " does not exist (train one with citypose-train-seg)");
+  }
+  auto fail = [&path](const std::string& why) {
+    return DataLossError("segmenter model " + path + " is unusable: " + why);
+  };
+  std::unique_ptr<PatchClassifierSegmenter> segmenter(new PatchClassifierSegmenter());
+  segmenter->options_ = options;
+  auto forest = std::make_shared<FlatForest>();
+  try {
+    cv::FileStorage fs(path, cv::FileStorage::READ);
+    if (!fs.isOpened()) return fail("not a readable OpenCV FileStorage file");
+    std::string format;
+    fs["format"] >> format;
+    if (format != kModelFormat) return fail("format is '" + format + "', not " + kModelFormat);
+    int version = 0, feature_version = 0, feature_count = 0;
+    fs["version"] >> version;
+    fs["feature_version"] >> feature_version;
+    fs["feature_count"] >> feature_count;
+    if (version != kModelVersion) {
+      return fail("model version " + std::to_string(version) + ", this build reads " +
+                  std::to_string(kModelVersion));
+    }
+    if (feature_version != kPatchFeatureVersion || feature_count != kFeatureCount) {
+      return fail("trained on feature layout v" + std::to_string(feature_version) + " (" +
+                  std::to_string(feature_count) + " features), this build computes v" +
+                  std::to_string(kPatchFeatureVersion) + " (" + std::to_string(kFeatureCount) +
+                  "); retrain");
+    }
+    fs["working_long_side"] >> segmenter->features_.working_long_side;
+    fs["stride"] >> segmenter->features_.stride;
+    if (!segmenter->features_.IsValid(&error)) return fail(error);
+    std::vector<int> labels;
+    fs["labels"] >> labels;
+    if (labels != std::vector<int>(kForestLabels.begin(), kForestLabels.end())) {
+      return fail("unexpected class list");
+    }
+    fs["temperature"] >> segmenter->temperature_;
+    fs["vote_floor"] >> segmenter->vote_floor_;
+    segmenter->smoothing_sigma_cells_ = options.smoothing_sigma_cells;
+    if (segmenter->smoothing_sigma_cells_ < 0.0) {
+      fs["smoothing_sigma_cells"] >> segmenter->smoothing_sigma_cells_;
+    }
+    if (!(segmenter->temperature_ > 0.0 && segmenter->temperature_ < 100.0) ||
+        !(segmenter->vote_floor_ >= 0.0 && segmenter->vote_floor_ < 1.0) ||
+        !(segmenter->smoothing_sigma_cells_ >= 0.0 && segmenter->smoothing_sigma_cells_ <= 10.0)) {
+      return fail("calibration parameters out of range");
+    }
+    if (!ReadVector(fs["roots"], &forest->roots) || !ReadVector(fs["var"], &forest->var) ||
+        !ReadVector(fs["threshold"], &forest->threshold) ||
+        !ReadVector(fs["left"], &forest->left) || !ReadVector(fs["right"], &forest->right)) {
+      return fail("forest arrays missing or of the wrong type");
+    }
+  } catch (const cv::Exception& e) {
+    // Truncated or garbled gzip/YAML surfaces as a parse exception.
+    return fail(std::string("cannot parse: ") + e.what());
+  }
+  // Every index must stay inside the arrays so a damaged file cannot make Segment read out of
+  // bounds; trees are stored depth-first, so children come after their parent (no cycles).
+  const size_t n = forest->var.size();
+  if (n == 0 || forest->roots.empty() || forest->threshold.size() != n ||
+      forest->left.size() != n || forest->right.size() != n) {
+    return fail("forest arrays have inconsistent sizes");
+  }
+  for (int32_t root : forest->roots) {
+    if (root < 0 || static_cast<size_t>(root) >= n) return fail("tree root out of range");
+  }
+  for (size_t i = 0; i < n; ++i) {
+    if (forest->var[i] < 0) {
+      if (forest->left[i] < 0 || forest->left[i] >= static_cast<int32_t>(kForestLabels.size())) {
+        return fail("leaf votes for an unknown class");
+      }
+    } else if (forest->var[i] >= kFeatureCount || forest->left[i] <= static_cast<int32_t>(i) ||
+               forest->right[i] <= static_cast<int32_t>(i) ||
+               static_cast<size_t>(forest->left[i]) >= n ||
+               static_cast<size_t>(forest->right[i]) >= n || !std::isfinite(forest->threshold[i])) {
+      return fail("tree node " + std::to_string(i) + " is malformed");
+    }
+  }
+  segmenter->forest_ = std::move(forest);
+  return segmenter;
+}
+
+StatusOr<SegmentationResult> PatchClassifierSegmenter::Segment(const cv::Mat& bgr) const {
+  if (Status s = CheckImage(bgr); !s.ok()) return s;
+  try {
+    const PatchFeatures features = ComputeFeatures(ToBgr(bgr), features_);
+    SegmentationResult result;
+    result.input_size = bgr.size();
+    result.working_size = features.grid_size;
+    auto maps =
+        OutputProbabilities(*forest_, features, temperature_, vote_floor_, smoothing_sigma_cells_);
+    const int factor = options_.edge_refinement_factor;
+    if (factor > 0) {
+      const cv::Size fine(features.grid_size.width * factor, features.grid_size.height * factor);
+      cv::Mat guide;
+      cv::resize(features.working_bgr, guide, fine, 0, 0, cv::INTER_AREA);
+      guide.convertTo(guide, CV_32F, 1.0 / 255.0);
+      cv::Ptr<cv::ximgproc::GuidedFilter> filter =
+          cv::ximgproc::createGuidedFilter(guide, factor, options_.edge_refinement_eps);
+      cv::Mat sum = cv::Mat::zeros(fine, CV_32F);
+      for (cv::Mat& m : maps) {
+        cv::Mat up;
+        cv::resize(m, up, fine, 0, 0, cv::INTER_LINEAR);
+        filter->filter(up, m);
+        // The filter is affine per window, so it can overshoot [0, 1] at strong edges.
+        cv::max(m, 0.0, m);
+        sum += m;
+      }
+      cv::max(sum, 1e-6, sum);
+      for (cv::Mat& m : maps) cv::divide(m, sum, m);
+      result.working_size = fine;
+    }
+    const cv::Size map_size = maps[0].size();
+    // Outputs: other, wall, sky, vegetation, ground, window. Façade = wall + window.
+    result.probabilities[0] = maps[0];
+    result.probabilities[1] = maps[1] + maps[5];
+    result.probabilities[2] = maps[2];
+    result.probabilities[3] = cv::Mat::zeros(map_size, CV_32F);
+    result.probabilities[4] = maps[3];
+    result.probabilities[5] = maps[4];
+    result.window_probability = maps[5];
+    result.labels = ArgmaxLabels(result.probabilities, result.window_probability);
+    return result;
+  } catch (const cv::Exception& e) {
+    return InternalError(std::string("patch segmenter failed: ") + e.what());
+  }
+}
+
+}  // namespace citypose

@@ -1,0 +1,139 @@
+#pragma once
+
+// The default segmenter: the paper's patch classifier (§3.2.2: an SVM on Dollár's integral
+// channel features) done with a random forest on a regular grid of patches.
+//
+// Channels: CIE Luv, gradient magnitude, six unsigned orientation bins of the magnitude and L^2,
+// each summed with an integral image so any box costs four lookups. A grid cell (stride x stride
+// pixels of the working image) is described by the channel means over boxes around it (the cell,
+// two larger centred boxes, a wide horizontal strip, and boxes above and below it: sky lies above
+// façades and ground below), local contrast, its row position and the image's mean colour. A
+// cv::ml::RTrees forest votes per cell; vote fractions are calibrated to probabilities with a
+// temperature fitted on training photos held out from the forest, then upsampled on demand.
+//
+// The forest has six outputs: other, façade wall, sky, vegetation, ground, window. Façade in the
+// result is wall + window. LabelMeFacade has no roof class, so p(roof) is zero with this model.
+
+#include <array>
+#include <functional>
+#include <memory>
+#include <opencv2/core/mat.hpp>
+#include <string>
+#include <vector>
+
+#include "core/base/status.h"
+#include "core/vision/segmenter.h"
+
+namespace citypose {
+
+namespace internal {
+struct FlatForest;
+}  // namespace internal
+
+struct PatchFeatureOptions {
+  // The photo is resized so its longer side is this many pixels (rounded to whole cells); the
+  // box sizes below are in these pixels, so features mean the same at any input resolution.
+  int working_long_side = 512;
+  // Cell size in working pixels: one classification per cell.
+  int stride = 8;
+
+  bool IsValid(std::string* error) const;
+};
+
+// Bumped whenever the feature layout changes; a model records the version it was trained with.
+inline constexpr int kPatchFeatureVersion = 1;
+int PatchFeatureCount();
+
+struct PatchFeatures {
+  cv::Size working_size;  // the resized photo: grid_size * stride
+  cv::Size grid_size;     // cells across and down
+  cv::Mat samples;        // grid_size.area() rows (row-major cells) x PatchFeatureCount(), CV_32F
+  cv::Mat working_bgr;    // the resized photo (CV_8UC3), the guide for edge refinement
+};
+
+// Accepts 8-bit grey, BGR or BGRA. InvalidArgument for empty/unsupported images; Internal when
+// OpenCV fails.
+StatusOr<PatchFeatures> ExtractPatchFeatures(const cv::Mat& image,
+                                             const PatchFeatureOptions& options);
+
+struct PatchTrainingOptions {
+  PatchFeatureOptions features;
+  uint64_t seed = 1;
+  int num_trees = 40;
+  int max_depth = 14;
+  int min_sample_count = 8;
+  // Random cells per photo used to grow the forest (the rest only cost time: neighbouring cells
+  // are nearly the same sample).
+  int cells_per_photo = 1000;
+  // Fraction of the training photos held out to fit the probability calibration; the final
+  // forest is then grown on all photos.
+  double calibration_fraction = 0.2;
+
+  bool IsValid(std::string* error) const;
+};
+
+struct PatchTrainingReport {
+  int photos = 0;
+  int samples = 0;
+  double temperature = 1.0;
+  double vote_floor = 0.0;
+  double smoothing_sigma_cells = 0.0;
+  double calibration_nll_before = 0.0;  // mean -log p of the true class, raw vote fractions
+  double calibration_nll_after = 0.0;   // ... after calibration
+  double seconds = 0.0;
+};
+
+// Trains from LabelMeFacade-layout data (see segmentation_data.h) on the listed stems only and
+// writes the model to `out_path`. `progress` (may be empty) gets a phase name and [0, 1].
+StatusOr<PatchTrainingReport> TrainPatchClassifier(
+    const std::string& data_dir, const std::vector<std::string>& stems,
+    const PatchTrainingOptions& options, const std::string& out_path,
+    const std::function<void(const char*, double)>& progress);
+
+struct PatchClassifierOptions {
+  std::string model_path;  // required: e.g. <repo>/models/patch_segmenter.yml.gz
+  // Gaussian smoothing of the probability grid (in cells; 0 = none): neighbouring cells vote
+  // together, which removes isolated misclassified cells. Negative: the value fitted with the
+  // calibration and stored in the model (the probabilities are calibrated for that one).
+  double smoothing_sigma_cells = -1.0;
+  // Cells are coarse (16 px of a 1024-px photo), so class boundaries would fall between cell
+  // centres. With a factor N > 0 the maps are served at N times the grid resolution, upsampled
+  // and then snapped to the photo's colour edges with a guided filter (He et al. 2010; OpenCV
+  // ximgproc). 0 serves the grid itself.
+  int edge_refinement_factor = 2;
+  // Guided filter regulariser for colours in [0, 1]: edges weaker than about sqrt(eps) in
+  // colour are smoothed over.
+  double edge_refinement_eps = 0.01;
+  bool IsValid(std::string* error) const;
+};
+
+class PatchClassifierSegmenter final : public Segmenter {
+ public:
+  // NotFound when the model file is missing; DataLoss when it is damaged, of another format or
+  // version, or does not match this build's feature layout. Called at start-up.
+  static StatusOr<std::unique_ptr<PatchClassifierSegmenter>> Create(
+      const PatchClassifierOptions& options);
+
+  StatusOr<SegmentationResult> Segment(const cv::Mat& bgr) const override;
+  std::string name() const override { return "patch"; }
+
+  const PatchFeatureOptions& feature_options() const { return features_; }
+  double temperature() const { return temperature_; }
+  double smoothing_sigma_cells() const { return smoothing_sigma_cells_; }
+
+ private:
+  PatchClassifierSegmenter() = default;
+
+  PatchClassifierOptions options_;
+  PatchFeatureOptions features_;
+  double temperature_ = 1.0;
+  double vote_floor_ = 0.0;
+  double smoothing_sigma_cells_ = 0.0;
+  // Immutable after Create, so concurrent Segment calls only read it.
+  std::shared_ptr<const internal::FlatForest> forest_;
+};
+
+// The model shipped with the repository: <source dir>/models/patch_segmenter.yml.gz.
+inline constexpr const char* kDefaultPatchModelRelativePath = "models/patch_segmenter.yml.gz";
+
+}  // namespace citypose

@@ -1,0 +1,98 @@
+// citypose-train-seg --data DIR --out MODEL [--seed S]: grows the patch-classifier segmenter's
+// forest on the LabelMeFacade train split (DIR/train.txt only: val.txt is for scoring) and writes
+// the model file citypose loads at start-up (models/patch_segmenter.yml.gz in the repository).
+// Deterministic for a given seed, data and OpenCV build.
+
+#include <unistd.h>
+
+#include <boost/program_options.hpp>
+#include <cstdio>
+#include <iostream>
+#include <opencv2/core/utility.hpp>
+#include <string>
+
+#include "core/vision/patch_classifier_segmenter.h"
+#include "core/vision/segmentation_data.h"
+
+namespace po = boost::program_options;
+
+int main(int argc, char** argv) {
+  using namespace citypose;
+  std::string data_dir, out;
+  PatchTrainingOptions options;
+  int limit = 0;
+  po::options_description desc("citypose-train-seg: train the patch segmenter on LabelMeFacade");
+  desc.add_options()("help,h", "this help")(
+      "data", po::value(&data_dir)->required(),
+      "LabelMeFacade directory (train.txt, images/, labels/)")("out", po::value(&out)->required(),
+                                                               "model file to write (.yml.gz)")(
+      "seed", po::value(&options.seed)->default_value(options.seed), "random seed")(
+      "trees", po::value(&options.num_trees)->default_value(options.num_trees), "forest size")(
+      "depth", po::value(&options.max_depth)->default_value(options.max_depth), "max tree depth")(
+      "min-samples", po::value(&options.min_sample_count)->default_value(options.min_sample_count),
+      "min samples per split node")(
+      "cells", po::value(&options.cells_per_photo)->default_value(options.cells_per_photo),
+      "random cells per photo (and again per mirrored photo)")(
+      "stride", po::value(&options.features.stride)->default_value(options.features.stride),
+      "cell size in working pixels")("working-side",
+                                     po::value(&options.features.working_long_side)
+                                         ->default_value(options.features.working_long_side),
+                                     "working resolution (longer side, pixels)")(
+      "limit", po::value(&limit)->default_value(0), "use only the first N train photos (0 = all)");
+  po::variables_map vm;
+  try {
+    po::store(po::parse_command_line(argc, argv, desc), vm);
+    if (vm.count("help") != 0) {
+      std::cout << desc << "\n";
+      return 0;
+    }
+    po::notify(vm);
+  } catch (const po::error& e) {
+    std::cerr << "citypose-train-seg: " << e.what() << "\n" << desc << "\n";
+    return 2;
+  }
+  std::string error;
+  if (!options.IsValid(&error)) {
+    std::cerr << "citypose-train-seg: " << error << "\n";
+    return 2;
+  }
+  // One thread: results do not depend on the thread count, and the machine is shared.
+  cv::setNumThreads(1);
+  StatusOr<std::vector<std::string>> stems = ReadSegmentationSplit(data_dir, "train.txt");
+  if (!stems.ok()) {
+    std::cerr << "citypose-train-seg: " << stems.status().ToString() << "\n";
+    return 1;
+  }
+  if (limit > 0 && static_cast<size_t>(limit) < stems->size()) stems->resize(limit);
+  const bool tty = isatty(STDERR_FILENO) != 0;
+  int last = -1;
+  std::string last_phase;
+  auto progress = [&](const char* phase, double fraction) {
+    const int percent = static_cast<int>(fraction * 100.0);
+    if (phase == last_phase && (percent / 10 == last / 10) && !(tty && percent != last)) return;
+    if (tty) {
+      std::fprintf(stderr, "\r%-22s %3d%%%s", phase, percent, percent == 100 ? "\n" : "");
+    } else {
+      std::fprintf(stderr, "%s %d%%\n", phase, percent);
+    }
+    last = percent;
+    last_phase = phase;
+  };
+  std::cerr << "training on " << stems->size() << " photos of " << data_dir << "/train.txt\n";
+  StatusOr<PatchTrainingReport> report =
+      TrainPatchClassifier(data_dir, *stems, options, out, progress);
+  if (!report.ok()) {
+    std::cerr << "citypose-train-seg: " << report.status().ToString() << "\n";
+    return 1;
+  }
+  std::printf("photos            %d\n", report->photos);
+  std::printf("cells             %d\n", report->samples);
+  std::printf("temperature       %.2f\n", report->temperature);
+  std::printf("vote floor        %.3f\n", report->vote_floor);
+  std::printf("smoothing sigma   %.1f cells\n", report->smoothing_sigma_cells);
+  std::printf("held-out NLL      %.4f raw -> %.4f calibrated\n", report->calibration_nll_before,
+              report->calibration_nll_after);
+  std::printf("seconds           %.1f\n", report->seconds);
+  std::printf("model             %s\n", out.c_str());
+  return 0;
+}
