@@ -12,6 +12,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -22,9 +23,9 @@
 #include <vector>
 
 #include "core/estimate/localizer.h"
+#include "core/estimate/pose_scorer.h"
 #include "core/estimate/translation.h"
 #include "core/estimate/upright_rectification.h"
-#include "core/estimate/pose_scorer.h"
 #include "core/geo/rotation.h"
 #include "core/map/city_map.h"
 #include "core/map/in_memory_tile_source.h"
@@ -36,11 +37,11 @@ namespace {
 struct Row {
   std::string name;
   double sensor_m = 0;
-  double truth_rot_m = 0;       // translation stage, true rotation, most likely position
+  double truth_rot_m = 0;  // translation stage, true rotation, most likely position
   double truth_rot_conf = 0;
   bool truth_rot_localized = false;
-  double full_m = 0;            // Localize() answer (sensor position when unsure)
-  double full_best_m = 0;       // Localize()'s most likely position, even when unsure
+  double full_m = 0;       // Localize() answer (sensor position when unsure)
+  double full_best_m = 0;  // Localize()'s most likely position, even when unsure
   double full_rot_deg = 0;
   double sensor_rot_deg = 0;
   bool full_localized = false;
@@ -65,14 +66,24 @@ void ErrorRow(const char* label, const std::vector<double>& e) {
               share(4), Quantile(e, 0.5));
 }
 
+// Thread CPU time: wall time on a shared, loaded machine measures the neighbours' compiles.
+double ThreadCpuMs() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+}
+
 int Run(int argc, char** argv) {
   std::string map_path, scenes;
   int count = 1000;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
-    if (a == "--map") map_path = argv[i + 1];
-    else if (a == "--scenes") scenes = argv[i + 1];
-    else if (a == "--count") count = std::atoi(argv[i + 1]);
+    if (a == "--map")
+      map_path = argv[i + 1];
+    else if (a == "--scenes")
+      scenes = argv[i + 1];
+    else if (a == "--count")
+      count = std::atoi(argv[i + 1]);
   }
   if (map_path.empty() || scenes.empty()) {
     std::fprintf(stderr, "usage: %s --map FILE.osm.pbf --scenes DIR [--count N]\n", argv[0]);
@@ -98,7 +109,7 @@ int Run(int argc, char** argv) {
 
   std::vector<Row> rows;
   std::map<std::string, std::vector<double>> stage_ms;
-  std::vector<double> total_ms, translation_ms;
+  std::vector<double> total_ms, translation_ms, total_cpu_ms, translation_cpu_ms;
   for (const auto& file : files) {
     nlohmann::json j;
     std::ifstream(file) >> j;
@@ -139,11 +150,13 @@ int Run(int argc, char** argv) {
     if (!local.ok()) continue;
     const Eigen::Vector3d truth_enu = local->frame.EnuFromWgs84(truth_ll);
     const auto t0 = std::chrono::steady_clock::now();
+    const double c0 = ThreadCpuMs();
     StatusOr<TranslationEstimate> est =
         EstimateTranslation(image, prob, query.camera, truth_r, query.sensor.height_above_ground_m,
                             Eigen::Vector2d::Zero(), *local, options.translation);
     translation_ms.push_back(
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    translation_cpu_ms.push_back(ThreadCpuMs() - c0);
     if (!est.ok()) {
       std::fprintf(stderr, "%s: %s\n", stem.c_str(), est.status().ToString().c_str());
       continue;
@@ -154,8 +167,8 @@ int Run(int argc, char** argv) {
       StatusOr<UprightView> view = MakeUprightView(query.camera, truth_r);
       if (view.ok()) {
         const cv::Mat up = WarpToUpright(prob.facade, *view, cv::INTER_LINEAR, true);
-        StatusOr<PoseScorer> scorer = PoseScorer::Create(
-            up, UprightValidMask(prob.facade.size(), *view), view->camera, 1.6);
+        StatusOr<PoseScorer> scorer =
+            PoseScorer::Create(up, UprightValidMask(prob.facade.size(), *view), view->camera, 1.6);
         if (scorer.ok()) {
           row.l_truth = scorer->Score(local->index, truth_enu.head<2>(), view->heading_rad);
           row.l_est = est->log_likelihood;
@@ -172,7 +185,9 @@ int Run(int argc, char** argv) {
     options.facade_probability = [&prob](const cv::Mat&) -> StatusOr<FacadeProbabilityMap> {
       return prob;
     };
+    const double c1 = ThreadCpuMs();
     StatusOr<LocalizeResult> result = Localize(query, *city, options);
+    total_cpu_ms.push_back(ThreadCpuMs() - c1);
     if (!result.ok()) {
       std::fprintf(stderr, "%s: %s\n", stem.c_str(), result.status().ToString().c_str());
       continue;
@@ -187,11 +202,13 @@ int Run(int argc, char** argv) {
       total += ms;
     }
     total_ms.push_back(total);
-    std::printf("%s sensor %5.1f m %4.1f deg | true-R: %6.2f m conf %.2f margin %.3f deficit %.3f L(truth)-L(est) "
-                "%.0f cols %.0f hyps %.0f | full: %6.2f m %5.2f deg %s conf %.2f\n",
-                stem.c_str(), row.sensor_m, row.sensor_rot_deg, row.truth_rot_m, row.truth_rot_conf,
-                row.margin, row.deficit, row.l_truth - row.l_est, row.cols, row.hyps, row.full_m,
-                row.full_rot_deg, row.full_localized ? "LOC" : "ORI", row.full_conf);
+    std::printf(
+        "%s sensor %5.1f m %4.1f deg | true-R: %6.2f m conf %.2f margin %.3f deficit %.3f "
+        "L(truth)-L(est) "
+        "%.0f cols %.0f hyps %.0f | full: %6.2f m %5.2f deg %s conf %.2f\n",
+        stem.c_str(), row.sensor_m, row.sensor_rot_deg, row.truth_rot_m, row.truth_rot_conf,
+        row.margin, row.deficit, row.l_truth - row.l_est, row.cols, row.hyps, row.full_m,
+        row.full_rot_deg, row.full_localized ? "LOC" : "ORI", row.full_conf);
     std::fflush(stdout);
     rows.push_back(row);
   }
@@ -208,13 +225,17 @@ int Run(int argc, char** argv) {
     if (r.truth_rot_localized && r.truth_rot_m > r.sensor_m) ++tr_worse;
   }
   std::printf("\n%zu scenes\n\n", rows.size());
-  std::printf("| position error                                 |  < 1 m |  < 2 m |  < 4 m | median  |\n");
-  std::printf("|------------------------------------------------|--------|--------|--------|---------|\n");
+  std::printf(
+      "| position error                                 |  < 1 m |  < 2 m |  < 4 m | median  |\n");
+  std::printf(
+      "|------------------------------------------------|--------|--------|--------|---------|\n");
   ErrorRow("sensor (baseline)", sensor);
   ErrorRow("true rotation, most likely position", tr_best);
   ErrorRow("true rotation, sensor kept when unsure", tr_final);
   ErrorRow("Localize() (estimated rotation), answer", full);
-  std::printf("| paper (32 real images)                         |  59.4%% |  68.8%% |  87.5%% |    -    |\n");
+  std::printf(
+      "| paper (32 real images)                         |  59.4%% |  68.8%% |  87.5%% |    -    "
+      "|\n");
   std::printf("\nworse than the sensor: Localize %d of %zu; true-rotation confident answers %d\n",
               worse, rows.size(), tr_worse);
   std::printf("rotation error median: sensor %.2f deg, Localize %.2f deg\n", Quantile(rot_s, 0.5),
@@ -236,9 +257,14 @@ int Run(int argc, char** argv) {
   for (const auto& [stage, v] : stage_ms) {
     std::printf("| %s | %.1f | %.1f |\n", stage.c_str(), Quantile(v, 0.5), Quantile(v, 0.95));
   }
-  std::printf("| Localize total | %.1f | %.1f |\n", Quantile(total_ms, 0.5), Quantile(total_ms, 0.95));
+  std::printf("| Localize total | %.1f | %.1f |\n", Quantile(total_ms, 0.5),
+              Quantile(total_ms, 0.95));
   std::printf("| translation stage alone (true R) | %.1f | %.1f |\n", Quantile(translation_ms, 0.5),
               Quantile(translation_ms, 0.95));
+  std::printf("| Localize total, thread CPU time | %.1f | %.1f |\n", Quantile(total_cpu_ms, 0.5),
+              Quantile(total_cpu_ms, 0.95));
+  std::printf("| translation stage alone, thread CPU time | %.1f | %.1f |\n",
+              Quantile(translation_cpu_ms, 0.5), Quantile(translation_cpu_ms, 0.95));
   return 0;
 }
 

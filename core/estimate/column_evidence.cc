@@ -23,7 +23,8 @@ bool ColumnEvidenceOptions::IsValid(std::string* error) const {
   if (smooth_radius_px < 0 || smooth_radius_px > 20) return fail("smooth_radius_px in [0, 20]");
   if (nms_radius_px < 1 || nms_radius_px > 200) return fail("nms_radius_px in [1, 200]");
   if (max_candidates < 2 || max_candidates > 64) return fail("max_candidates in [2, 64]");
-  if (window_dilation_px < 0 || window_dilation_px > 20) return fail("window_dilation_px in [0, 20]");
+  if (window_dilation_px < 0 || window_dilation_px > 20)
+    return fail("window_dilation_px in [0, 20]");
   if (!(probability_gradient_weight >= 0.0 && probability_gradient_weight <= 100.0)) {
     return fail("probability_gradient_weight in [0, 100]");
   }
@@ -146,8 +147,7 @@ StatusOr<ColumnEvidence> ComputeColumnEvidence(const cv::Mat& upright_grey,
     }
     if (is_max) peaks.push_back(u);
   }
-  std::sort(peaks.begin(), peaks.end(),
-            [&](int a, int b) { return out.sums[a] > out.sums[b]; });
+  std::sort(peaks.begin(), peaks.end(), [&](int a, int b) { return out.sums[a] > out.sums[b]; });
   if (static_cast<int>(peaks.size()) > options.max_candidates) {
     peaks.resize(options.max_candidates);
   }

@@ -49,7 +49,7 @@ struct ColumnEvidence {
   std::vector<double> sums;  // per column of the upright image, smoothed
   double gamma_shape = 0.0;  // method-of-moments fit over the columns with a positive sum
   double gamma_scale = 0.0;
-  double threshold = 0.0;    // the quantile at inlier_probability
+  double threshold = 0.0;  // the quantile at inlier_probability
   // Candidate columns, ascending u (left to right), and their (smoothed) sums.
   std::vector<int> columns;
   std::vector<double> strengths;

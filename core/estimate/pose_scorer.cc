@@ -21,8 +21,8 @@ bool PoseScorerOptions::IsValid(std::string* error) const {
 
 StatusOr<PoseScorer> PoseScorer::Create(const cv::Mat& facade_probability,
                                         const cv::Mat& valid_mask,
-                                        const PinholeCamera& upright_camera,
-                                        double camera_height_m, const PoseScorerOptions& options) {
+                                        const PinholeCamera& upright_camera, double camera_height_m,
+                                        const PoseScorerOptions& options) {
   std::string error;
   if (!options.IsValid(&error)) return InvalidArgumentError(error);
   if (!upright_camera.IsValid(&error)) return InvalidArgumentError("camera: " + error);
@@ -103,7 +103,8 @@ void PoseScorer::ColumnInterval(const ColumnCast& cast, double* top, double* bot
 }
 
 double PoseScorer::Score(const FacadeIndex& index, const Eigen::Vector2d& position,
-                         double heading_rad, int stride) const {
+                         double heading_rad, int stride, double row_shift_px,
+                         double row_slope) const {
   if (stride < 1) stride = 1;
   const Eigen::Vector2d forward(std::sin(heading_rad), std::cos(heading_rad));
   const Eigen::Vector2d right(std::cos(heading_rad), -std::sin(heading_rad));
@@ -123,7 +124,10 @@ double PoseScorer::Score(const FacadeIndex& index, const Eigen::Vector2d& positi
     double top = 0.0;
     double bottom = 0.0;
     ColumnInterval(casts[j], &top, &bottom);
-    if (bottom > top) total += Prefix(k, bottom) - Prefix(k, top);
+    if (bottom > top) {
+      const double shift = row_shift_px + row_slope * (columns_[k] - camera_.cx);
+      total += Prefix(k, bottom + shift) - Prefix(k, top + shift);
+    }
   }
   return total * stride * options_.column_step_px;
 }

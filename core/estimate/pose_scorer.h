@@ -55,8 +55,13 @@ class PoseScorer {
   // Eq. 10 for an upright camera at `position` (ENU, height camera_height_m) with heading
   // `heading_rad` (clockwise from north), over every stride-th scored column, scaled by the
   // stride so strides are comparable (an estimate of the full sum).
+  //
+  // row_shift_px and row_slope move every column's model interval by
+  // row_shift_px + row_slope * (u - cx) rows: to first order what a small pitch (shift =
+  // fy * tan(dpitch)) and roll (slope = -droll) error of the upright view does, so the
+  // refinement can absorb the orientation stage's residual tilt without re-warping the photo.
   double Score(const FacadeIndex& index, const Eigen::Vector2d& position, double heading_rad,
-               int stride = 1) const;
+               int stride = 1, double row_shift_px = 0.0, double row_slope = 0.0) const;
 
   // The per-column model interval [top, bottom) in fractional rows of `casts` as Score uses it
   // (exposed for tests and overlays); empty (top >= bottom) when the column sees no model.
@@ -79,10 +84,10 @@ class PoseScorer {
   PinholeCamera camera_;
   double camera_height_m_ = 1.6;
   PoseScorerOptions options_;
-  std::vector<int> columns_;      // upright u of each scored column
-  std::vector<double> slopes_;    // (u - cx) / fx
-  std::vector<double> prefix_;    // per scored column, height + 1 values
-  std::vector<double> outside_;   // per scored column, sum of log(1 - p) over valid rows
+  std::vector<int> columns_;     // upright u of each scored column
+  std::vector<double> slopes_;   // (u - cx) / fx
+  std::vector<double> prefix_;   // per scored column, height + 1 values
+  std::vector<double> outside_;  // per scored column, sum of log(1 - p) over valid rows
   double upper_bound_ = 0.0;
 };
 

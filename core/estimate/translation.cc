@@ -25,11 +25,14 @@ struct Scored {
   Eigen::Vector2d position;
   double heading;
   double score;
+  double pitch = 0.0;  // residual tilt of the upright view (radians), see PoseScorer::Score
+  double roll = 0.0;
 };
 
 // Greedy selection of the best hypotheses that are pairwise farther apart than `distinct_m`.
 std::vector<Scored> BestDistinct(std::vector<Scored> all, int count, double distinct_m) {
-  std::sort(all.begin(), all.end(), [](const Scored& a, const Scored& b) { return a.score > b.score; });
+  std::sort(all.begin(), all.end(),
+            [](const Scored& a, const Scored& b) { return a.score > b.score; });
   std::vector<Scored> out;
   const double d2 = distinct_m * distinct_m;
   for (const Scored& s : all) {
@@ -76,10 +79,15 @@ bool TranslationOptions::IsValid(std::string* error) const {
   if (refine_max_evaluations < 0) return fail("refine_max_evaluations must be >= 0");
   if (refine_stride < 1 || refine_stride > 32) return fail("refine_stride in [1, 32]");
   if (!(max_yaw_change_deg >= 0.0)) return fail("max_yaw_change_deg must be >= 0");
+  if (!(refine_tilt_step_deg >= 0.0 && refine_min_tilt_step_deg > 0.0 &&
+        max_tilt_change_deg >= 0.0)) {
+    return fail("tilt refinement steps and range must be non-negative (min step positive)");
+  }
   if (!(runner_up_separation_m > 0.0)) return fail("runner_up_separation_m must be > 0");
   if (!(map_radius_m > 0.0 && map_radius_m <= 2000.0)) return fail("map_radius_m in (0, 2000]");
-  if (!(confidence_scale > 0.0) || !std::isfinite(confidence_center)) {
-    return fail("confidence_scale must be > 0 and confidence_center finite");
+  if (!(margin_scale > 0.0 && deficit_scale > 0.0) || !std::isfinite(margin_center) ||
+      !std::isfinite(deficit_center)) {
+    return fail("confidence scales must be > 0 and centres finite");
   }
   if (!(min_confidence >= 0.0 && min_confidence <= 1.0)) return fail("min_confidence in [0, 1]");
   return true;
@@ -273,15 +281,17 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   screened.reserve(hypotheses.size() + starts.size());
   for (const Eigen::Vector2d& p : starts) {
     if (map.index.BuildingContaining(p).has_value()) continue;
-    screened.push_back({p, heading, scorer->Score(scored_index, p, heading, options.coarse_stride)});
+    screened.push_back(
+        {p, heading, scorer->Score(scored_index, p, heading, options.coarse_stride)});
   }
   for (const TranslationHypothesis& h : hypotheses) {
-    screened.push_back(
-        {h.position, heading, scorer->Score(scored_index, h.position, heading, options.coarse_stride)});
+    screened.push_back({h.position, heading,
+                        scorer->Score(scored_index, h.position, heading, options.coarse_stride)});
   }
   std::vector<Scored> best = BestDistinct(screened, options.num_rescored, options.distinct_m);
   for (Scored& s : best) s.score = scorer->Score(scored_index, s.position, s.heading);
-  std::sort(best.begin(), best.end(), [](const Scored& a, const Scored& b) { return a.score > b.score; });
+  std::sort(best.begin(), best.end(),
+            [](const Scored& a, const Scored& b) { return a.score > b.score; });
   est.sensor_log_likelihood = scorer->Score(scored_index, sensor_position, heading);
   est.timings_ms.emplace_back("scoring", MsSince(start));
   est.counters["scoredHypotheses"] = static_cast<double>(screened.size());
@@ -295,35 +305,57 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   start = Clock::now();
   const double max_yaw = DegToRad(options.max_yaw_change_deg);
   int evaluations = 0;
+  const double max_tilt = DegToRad(options.max_tilt_change_deg);
+  const double fy = view->camera.fy;
+  // Row shift and slope of a residual pitch / roll (first order; see PoseScorer::Score).
+  const auto score_at = [&](const Scored& s, int stride) {
+    return scorer->Score(scored_index, s.position, s.heading, stride, fy * std::tan(s.pitch),
+                         -s.roll);
+  };
   const auto refine = [&](Scored* s) {
     double step = options.refine_step_m;
     double yaw_step = DegToRad(options.refine_yaw_step_deg);
+    double tilt_step = DegToRad(options.refine_tilt_step_deg);
     const double min_yaw_step = DegToRad(options.refine_min_yaw_step_deg);
-    s->score = scorer->Score(scored_index, s->position, s->heading, options.refine_stride);
+    const double min_tilt_step = DegToRad(options.refine_min_tilt_step_deg);
+    s->score = score_at(*s, options.refine_stride);
     int used = 1;
     while (used < options.refine_max_evaluations &&
-           (step >= options.refine_min_step_m || yaw_step >= min_yaw_step)) {
+           (step >= options.refine_min_step_m || yaw_step >= min_yaw_step ||
+            (tilt_step > 0.0 && tilt_step >= min_tilt_step))) {
       Scored best_move = *s;
-      const double moves[6][3] = {{step, 0, 0}, {-step, 0, 0}, {0, step, 0},
-                                  {0, -step, 0}, {0, 0, yaw_step}, {0, 0, -yaw_step}};
+      // (dx, dy, dyaw, dpitch, droll)
+      const double moves[10][5] = {{step, 0, 0, 0, 0},      {-step, 0, 0, 0, 0},
+                                   {0, step, 0, 0, 0},      {0, -step, 0, 0, 0},
+                                   {0, 0, yaw_step, 0, 0},  {0, 0, -yaw_step, 0, 0},
+                                   {0, 0, 0, tilt_step, 0}, {0, 0, 0, -tilt_step, 0},
+                                   {0, 0, 0, 0, tilt_step}, {0, 0, 0, 0, -tilt_step}};
       for (const auto& m : moves) {
-        if (m[0] == 0.0 && m[1] == 0.0 && m[2] == 0.0) continue;
         if ((m[0] != 0.0 || m[1] != 0.0) && step < options.refine_min_step_m) continue;
         if (m[2] != 0.0 && yaw_step < min_yaw_step) continue;
-        const Eigen::Vector2d p = s->position + Eigen::Vector2d(m[0], m[1]);
-        const double h = s->heading + m[2];
-        if (std::abs(h - heading) > max_yaw) continue;
-        if ((p - sensor_position).norm() > options.hypotheses.search_radius_m) continue;
-        if (map.index.BuildingContaining(p).has_value()) continue;
-        const double score = scorer->Score(scored_index, p, h, options.refine_stride);
+        if ((m[3] != 0.0 || m[4] != 0.0) && tilt_step < min_tilt_step) continue;
+        if (m[0] == 0.0 && m[1] == 0.0 && m[2] == 0.0 && m[3] == 0.0 && m[4] == 0.0) continue;
+        Scored c = *s;
+        c.position += Eigen::Vector2d(m[0], m[1]);
+        c.heading += m[2];
+        c.pitch += m[3];
+        c.roll += m[4];
+        if (std::abs(c.heading - heading) > max_yaw) continue;
+        if (std::abs(c.pitch) > max_tilt || std::abs(c.roll) > max_tilt) continue;
+        if ((c.position - sensor_position).norm() > options.hypotheses.search_radius_m) continue;
+        if (m[0] != 0.0 || m[1] != 0.0) {
+          if (map.index.BuildingContaining(c.position).has_value()) continue;
+        }
+        c.score = score_at(c, options.refine_stride);
         ++used;
-        if (score > best_move.score) best_move = {p, h, score};
+        if (c.score > best_move.score) best_move = c;
       }
       if (best_move.score > s->score) {
         *s = best_move;
       } else {
         step *= 0.5;
         yaw_step *= 0.5;
+        tilt_step *= 0.5;
       }
     }
     evaluations += used;
@@ -331,36 +363,54 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   const int refined = std::min<int>(options.num_refined, static_cast<int>(best.size()));
   for (int k = 0; k < refined; ++k) {
     refine(&best[k]);
-    best[k].score = scorer->Score(scored_index, best[k].position, best[k].heading);
+    best[k].score = score_at(best[k], 1);
   }
-  std::sort(best.begin(), best.end(), [](const Scored& a, const Scored& b) { return a.score > b.score; });
+  std::sort(best.begin(), best.end(),
+            [](const Scored& a, const Scored& b) { return a.score > b.score; });
   est.timings_ms.emplace_back("refinement", MsSince(start));
   est.counters["refineEvaluations"] = evaluations;
 
   const Scored& winner = best.front();
   est.position = winner.position;
   est.yaw_correction_rad = winner.heading - heading;
-  est.world_from_cam = RotationZ(-est.yaw_correction_rad) * world_from_cam;
+  est.pitch_correction_rad = winner.pitch;
+  est.roll_correction_rad = winner.roll;
+  // The photo's rotation relative to the upright view it was warped into is exact
+  // (upright_from_photo); the refinement says the upright view itself was pitched by `pitch`
+  // and rolled by `roll` and had heading heading + yaw: world_from_photo =
+  // [Rz(-heading') B Rx(pitch) Rz(roll)] * world_from_upright^T * world_from_cam.
+  {
+    Eigen::Matrix3d b;
+    b << 1, 0, 0, 0, 0, 1, 0, -1, 0;
+    const Eigen::Matrix3d true_world_from_upright =
+        RotationZ(-winner.heading) * b * RotationX(winner.pitch) * RotationZ(winner.roll);
+    est.world_from_cam =
+        true_world_from_upright * view->world_from_upright.transpose() * world_from_cam;
+  }
   est.log_likelihood = winner.score;
   // The runner-up: the best hypothesis well away from the winner, over refined and screened
   // (screened scores are coarse estimates of the same sum, comparable by construction).
   double runner_up = -std::numeric_limits<double>::infinity();
   const double sep2 = options.runner_up_separation_m * options.runner_up_separation_m;
   for (const Scored& s : best) {
-    if ((s.position - winner.position).squaredNorm() > sep2) runner_up = std::max(runner_up, s.score);
+    if ((s.position - winner.position).squaredNorm() > sep2)
+      runner_up = std::max(runner_up, s.score);
   }
   est.runner_up_log_likelihood = std::isfinite(runner_up) ? runner_up : est.sensor_log_likelihood;
   est.margin_per_column = (est.log_likelihood - est.runner_up_log_likelihood) / camera.width;
   est.deficit_per_column = (scorer->UpperBound() - est.log_likelihood) / camera.width;
+  const auto logistic = [](double x) { return 1.0 / (1.0 + std::exp(-x)); };
   est.confidence =
-      1.0 / (1.0 + std::exp(-(est.margin_per_column - options.confidence_center) /
-                            options.confidence_scale));
+      logistic((est.margin_per_column - options.margin_center) / options.margin_scale) *
+      logistic((options.deficit_center - est.deficit_per_column) / options.deficit_scale);
   est.localized = est.confidence >= options.min_confidence;
-  char buffer[200];
+  char buffer[256];
   std::snprintf(buffer, sizeof(buffer),
-                "translation %s: %.1f m from the sensor, yaw %+.2f deg, confidence %.2f",
+                "translation %s: %.1f m from the sensor, yaw %+.2f deg, tilt %+.2f/%+.2f deg, "
+                "confidence %.2f",
                 est.localized ? "found" : "unsure, sensor position kept",
                 (est.position - sensor_position).norm(), RadToDeg(est.yaw_correction_rad),
+                RadToDeg(est.pitch_correction_rad), RadToDeg(est.roll_correction_rad),
                 est.confidence);
   est.message = buffer;
   return est;

@@ -72,22 +72,33 @@ struct TranslationOptions {
   // Distinct hypotheses (farther apart than distinct_m) rescored on all scored columns, and
   // how many of those are refined.
   int num_rescored = 12;
-  int num_refined = 2;
+  int num_refined = 3;
   double distinct_m = 1.5;
   // Pattern search on (x, y, yaw): initial and final steps, and a cap on evaluations.
   double refine_step_m = 0.5;
   double refine_min_step_m = 0.04;
   double refine_yaw_step_deg = 0.4;
   double refine_min_yaw_step_deg = 0.03;
-  int refine_max_evaluations = 120;
+  int refine_max_evaluations = 200;
   // Refinement scores every refine_stride-th scored column (then the result on all of them).
   int refine_stride = 2;
   double max_yaw_change_deg = 3.0;
-  // Confidence: margin (nats per image column) to the best hypothesis this far from the
-  // winner, mapped by 1 / (1 + exp(-(margin - center) / scale)).
+  // Residual pitch/roll of the orientation stage, refined as a row shift and slope of the
+  // model intervals (PoseScorer::Score) and folded into the returned rotation. Off: 0 steps.
+  double refine_tilt_step_deg = 0.3;
+  double refine_min_tilt_step_deg = 0.02;
+  double max_tilt_change_deg = 3.0;
+  // Confidence = S((margin - margin_center) / margin_scale) * S((deficit_center - deficit) /
+  // deficit_scale), S the logistic, both in nats per image column: the margin to the best
+  // hypothesis this far from the winner (another place explains the photo as well), and the
+  // winner's deficit (PoseScorer::UpperBound: how much of the photo it leaves unexplained,
+  // large when the true place was never hypothesised). Calibrated on 30 Lower East Side scenes
+  // (seed 6) and checked on 30 others (seed 7), see bench/translation_eval.cc.
   double runner_up_separation_m = 3.0;
-  double confidence_center = 0.5;
-  double confidence_scale = 0.15;
+  double margin_center = 1.5;
+  double margin_scale = 0.5;
+  double deficit_center = 20.0;
+  double deficit_scale = 4.0;
   // Below this confidence the position is not reported as localized.
   double min_confidence = 0.5;
 
@@ -97,9 +108,11 @@ struct TranslationOptions {
 struct TranslationEstimate {
   bool localized = false;  // confident enough to replace the sensor position
   Eigen::Vector2d position = Eigen::Vector2d::Zero();  // most likely (ENU), even when unsure
-  double yaw_correction_rad = 0.0;  // added to the input heading (clockwise from north)
+  double yaw_correction_rad = 0.0;    // added to the input heading (clockwise from north)
+  double pitch_correction_rad = 0.0;  // residual tilt found by the refinement
+  double roll_correction_rad = 0.0;
   Eigen::Matrix3d world_from_cam = Eigen::Matrix3d::Identity();  // input with the yaw applied
-  double log_likelihood = 0.0;         // eq. 10 of the winner (full-image estimate)
+  double log_likelihood = 0.0;  // eq. 10 of the winner (full-image estimate)
   double runner_up_log_likelihood = 0.0;
   double sensor_log_likelihood = 0.0;  // at the sensor position with the input rotation
   double margin_per_column = 0.0;

@@ -21,7 +21,8 @@ bool TranslationHypothesisOptions::IsValid(std::string* error) const {
     if (error != nullptr) *error = why;
     return false;
   };
-  if (!(search_radius_m > 0.0 && search_radius_m <= 200.0)) return fail("search_radius_m in (0, 200]");
+  if (!(search_radius_m > 0.0 && search_radius_m <= 200.0))
+    return fail("search_radius_m in (0, 200]");
   if (!(min_corner_distance_m >= 0.0 && max_corner_distance_m > min_corner_distance_m)) {
     return fail("corner distance band must be non-empty and non-negative");
   }

@@ -73,7 +73,6 @@ void GenerateTranslationHypotheses(const LocalMap& map, const Eigen::Vector2d& s
                                    const PinholeCamera& upright_camera,
                                    const std::vector<int>& columns,
                                    const TranslationHypothesisOptions& options, int start_id,
-                                   std::vector<TranslationHypothesis>* out,
-                                   HypothesisStats* stats);
+                                   std::vector<TranslationHypothesis>* out, HypothesisStats* stats);
 
 }  // namespace citypose

@@ -69,9 +69,9 @@ std::vector<Building> City() {
         const double a = x0 + (x1 - x0) * k / parts + (k > 0 ? 1.0 : 0.0);
         const double b = x0 + (x1 - x0) * (k + 1) / parts;
         const double inset = (k % 2) * 2.5;
-        out.push_back(MakeBuilding(static_cast<uint32_t>(out.size()),
-                                   {{a, y0 + inset}, {b, y0 + inset}, {b, y1 - inset}, {a, y1 - inset}},
-                                   height(rng)));
+        out.push_back(MakeBuilding(
+            static_cast<uint32_t>(out.size()),
+            {{a, y0 + inset}, {b, y0 + inset}, {b, y1 - inset}, {a, y1 - inset}}, height(rng)));
       }
     }
   }
@@ -130,7 +130,8 @@ SampledScene Sample(uint64_t seed) {
   out.scene.truth = v->truth;
   RenderOptions options;
   options.photometric.enabled = false;
-  StatusOr<RenderedScene> r = RenderScene(Geometry(), {}, v->truth, v->camera, options, nullptr, seed);
+  StatusOr<RenderedScene> r =
+      RenderScene(Geometry(), {}, v->truth, v->camera, options, nullptr, seed);
   EXPECT_TRUE(r.ok()) << r.status().ToString();
   out.scene.render = std::move(r).value();
   return out;
@@ -180,8 +181,8 @@ TEST(UprightViewTest, VerticalLinesBecomeColumns) {
   ASSERT_TRUE(view.ok()) << view.status().ToString();
   EXPECT_NEAR(RadToDeg(view->heading_rad), 75.0, 1e-9);
   // A vertical 3D line 20 m ahead: its photo projections map to one upright column.
-  const Eigen::Vector3d base = 20.0 * Eigen::Vector3d(std::sin(DegToRad(80.0)),
-                                                      std::cos(DegToRad(80.0)), 0.0);
+  const Eigen::Vector3d base =
+      20.0 * Eigen::Vector3d(std::sin(DegToRad(80.0)), std::cos(DegToRad(80.0)), 0.0);
   double u0 = NAN;
   for (double z = -1.0; z <= 12.0; z += 1.3) {
     const Eigen::Vector3d x_cam = r.transpose() * (base + Eigen::Vector3d(0, 0, z - 1.6));
@@ -277,17 +278,17 @@ TEST(TranslationHypothesesTest, TheTruePositionIsAmongTheHypotheses) {
     cv::Mat grey;
     cv::cvtColor(scene.render.photo, grey, cv::COLOR_BGR2GRAY);
     const FacadeProbabilityMap prob = FacadeProbabilityFromLabels(scene.render.label);
-    StatusOr<ColumnEvidence> e = ComputeColumnEvidence(
-        WarpToUpright(grey, *view, cv::INTER_LINEAR, true),
-        WarpToUpright(prob.facade, *view, cv::INTER_LINEAR, true),
-        WarpToUpright(prob.window_mask, *view, cv::INTER_NEAREST),
-        UprightValidMask(grey.size(), *view));
+    StatusOr<ColumnEvidence> e =
+        ComputeColumnEvidence(WarpToUpright(grey, *view, cv::INTER_LINEAR, true),
+                              WarpToUpright(prob.facade, *view, cv::INTER_LINEAR, true),
+                              WarpToUpright(prob.window_mask, *view, cv::INTER_NEAREST),
+                              UprightValidMask(grey.size(), *view));
     ASSERT_TRUE(e.ok());
     std::vector<TranslationHypothesis> hyps;
     HypothesisStats stats;
-    for (const Eigen::Vector2d& start : {Eigen::Vector2d(0, 0), Eigen::Vector2d(12.5, 0),
-                                         Eigen::Vector2d(-12.5, 0), Eigen::Vector2d(0, 12.5),
-                                         Eigen::Vector2d(0, -12.5)}) {
+    for (const Eigen::Vector2d& start :
+         {Eigen::Vector2d(0, 0), Eigen::Vector2d(12.5, 0), Eigen::Vector2d(-12.5, 0),
+          Eigen::Vector2d(0, 12.5), Eigen::Vector2d(0, -12.5)}) {
       GenerateTranslationHypotheses(*local, start, {0.0, 0.0}, view->heading_rad, view->camera,
                                     e->columns, {}, 0, &hyps, &stats);
     }
@@ -319,9 +320,9 @@ TEST(TranslationTest, RecoversSeededPosesWithTheTrueRotation) {
     const Eigen::Vector2d truth =
         local->frame.EnuFromWgs84(ToLatLon(s.scene.truth.cam_in_world.head<2>())).head<2>();
     const FacadeProbabilityMap prob = FacadeProbabilityFromLabels(s.scene.render.label);
-    StatusOr<TranslationEstimate> est = EstimateTranslation(
-        s.scene.render.photo, prob, s.scene.camera, s.scene.truth.world_from_cam, 1.6,
-        Eigen::Vector2d::Zero(), *local, {});
+    StatusOr<TranslationEstimate> est =
+        EstimateTranslation(s.scene.render.photo, prob, s.scene.camera,
+                            s.scene.truth.world_from_cam, 1.6, Eigen::Vector2d::Zero(), *local, {});
     ASSERT_TRUE(est.ok()) << est.status().ToString();
     const double error = (est->position - truth).norm();
     if (error < 0.5) ++within_half_m;

@@ -51,8 +51,8 @@ StatusOr<UprightView> MakeUprightView(const PinholeCamera& camera,
   Eigen::Matrix3d b;
   b << 1, 0, 0, 0, 0, 1, 0, -1, 0;
   view.world_from_upright = RotationZ(-view.heading_rad) * b;
-  view.upright_from_photo = view.camera.K() * view.world_from_upright.transpose() *
-                            world_from_cam * camera.K().inverse();
+  view.upright_from_photo =
+      view.camera.K() * view.world_from_upright.transpose() * world_from_cam * camera.K().inverse();
   return view;
 }
 

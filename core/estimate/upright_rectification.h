@@ -34,7 +34,7 @@ struct UprightOptions {
 };
 
 struct UprightView {
-  PinholeCamera camera;  // the virtual upright camera (pixels of the upright image)
+  PinholeCamera camera;      // the virtual upright camera (pixels of the upright image)
   double heading_rad = 0.0;  // clockwise from north, of the photo's optical axis
   double pitch_rad = 0.0;    // of the photo, for the message and the cy shift
   // Camera to ENU of the upright camera: Rz(-heading) * B (DESIGN.md §2 with pitch = roll = 0).
