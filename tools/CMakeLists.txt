@@ -43,3 +43,6 @@ if(CITYPOSE_BUILD_TESTS)
   set_tests_properties(tools/segment_missing_model PROPERTIES
                        PASS_REGULAR_EXPRESSION "NOT_FOUND: segmenter model .*no-such-model.yml.gz does not exist")
 endif()
+
+# Evaluation (issue 3): citypose-eval and its tests.
+add_subdirectory(eval)
