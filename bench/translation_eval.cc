@@ -24,12 +24,14 @@
 
 #include "core/estimate/localizer.h"
 #include "core/estimate/pose_scorer.h"
+#include "core/estimate/segmenter_probability.h"
 #include "core/estimate/translation.h"
 #include "core/estimate/upright_rectification.h"
 #include "core/geo/rotation.h"
 #include "core/map/city_map.h"
 #include "core/map/in_memory_tile_source.h"
 #include "core/map/osm_import.h"
+#include "core/vision/patch_classifier_segmenter.h"
 
 namespace citypose {
 namespace {
@@ -74,7 +76,7 @@ double ThreadCpuMs() {
 }
 
 int Run(int argc, char** argv) {
-  std::string map_path, scenes;
+  std::string map_path, scenes, segmenter_model;
   int count = 1000;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
@@ -84,10 +86,25 @@ int Run(int argc, char** argv) {
       scenes = argv[i + 1];
     else if (a == "--count")
       count = std::atoi(argv[i + 1]);
+    else if (a == "--segmenter")
+      segmenter_model = argv[i + 1];
   }
   if (map_path.empty() || scenes.empty()) {
     std::fprintf(stderr, "usage: %s --map FILE.osm.pbf --scenes DIR [--count N]\n", argv[0]);
     return 2;
+  }
+  // --segmenter MODEL: p(façade) from the patch segmenter instead of the label image.
+  std::shared_ptr<const Segmenter> segmenter;
+  if (!segmenter_model.empty()) {
+    PatchClassifierOptions seg_options;
+    seg_options.model_path = segmenter_model;
+    StatusOr<std::unique_ptr<PatchClassifierSegmenter>> created =
+        PatchClassifierSegmenter::Create(seg_options);
+    if (!created.ok()) {
+      std::fprintf(stderr, "%s\n", created.status().ToString().c_str());
+      return 1;
+    }
+    segmenter = std::move(created).value();
   }
   StatusOr<ImportResult> imported = ImportOsmFile(map_path, ImportOptions{});
   if (!imported.ok()) {
@@ -138,7 +155,16 @@ int Run(int argc, char** argv) {
     const Eigen::Matrix3d truth_r = WorldFromCamFromHeadingPitchRoll(
         {truth["orientation"]["headingDeg"], truth["orientation"]["pitchDeg"],
          truth["orientation"]["rollDeg"]});
-    const FacadeProbabilityMap prob = FacadeProbabilityFromLabels(label);
+    FacadeProbabilityMap prob = FacadeProbabilityFromLabels(label);
+    if (segmenter != nullptr) {
+      StatusOr<FacadeProbabilityMap> from_segmenter =
+          MakeSegmenterProbabilityProvider(segmenter)(image);
+      if (!from_segmenter.ok()) {
+        std::fprintf(stderr, "%s: %s\n", stem.c_str(), from_segmenter.status().ToString().c_str());
+        continue;
+      }
+      prob = std::move(from_segmenter).value();
+    }
 
     Row row;
     row.name = stem;
@@ -182,9 +208,14 @@ int Run(int argc, char** argv) {
     row.truth_rot_conf = est->confidence;
     row.truth_rot_localized = est->localized;
 
-    options.facade_probability = [&prob](const cv::Mat&) -> StatusOr<FacadeProbabilityMap> {
-      return prob;
-    };
+    if (segmenter != nullptr) {
+      // The real wiring: the segmenter runs inside Localize (and is timed there).
+      options.facade_probability = MakeSegmenterProbabilityProvider(segmenter);
+    } else {
+      options.facade_probability = [&prob](const cv::Mat&) -> StatusOr<FacadeProbabilityMap> {
+        return prob;
+      };
+    }
     const double c1 = ThreadCpuMs();
     StatusOr<LocalizeResult> result = Localize(query, *city, options);
     total_cpu_ms.push_back(ThreadCpuMs() - c1);

@@ -16,6 +16,7 @@
 #include "core/estimate/column_evidence.h"
 #include "core/estimate/localizer.h"
 #include "core/estimate/pose_scorer.h"
+#include "core/estimate/segmenter_probability.h"
 #include "core/estimate/translation_from_two_corners.h"
 #include "core/estimate/translation_hypotheses.h"
 #include "core/estimate/upright_rectification.h"
@@ -373,6 +374,25 @@ TEST(TranslationTest, LocalizeRecoversSeededPosesWithTheEstimatedRotation) {
   }
   EXPECT_GE(good, kScenes / 2);
   EXPECT_GE(localized, kScenes / 2);
+}
+
+TEST(SegmenterProbabilityTest, OccludersCountHalfAndWindowsFollowTheSegmenterRule) {
+  SegmentationResult seg;
+  seg.working_size = cv::Size(8, 6);
+  seg.input_size = cv::Size(32, 24);
+  const float values[kNumSegClasses] = {0.1f, 0.4f, 0.1f, 0.05f, 0.3f, 0.05f};
+  for (int c = 0; c < kNumSegClasses; ++c) {
+    seg.probabilities[c] = cv::Mat(seg.working_size, CV_32F, cv::Scalar(values[c]));
+  }
+  seg.window_probability = cv::Mat(seg.working_size, CV_32F, cv::Scalar(0.3f));
+  seg.window_probability(cv::Rect(0, 0, 4, 6)).setTo(0.1f);
+  StatusOr<FacadeProbabilityMap> p = FacadeProbabilityFromSegmentation(seg, cv::Size(32, 24));
+  ASSERT_TRUE(p.ok()) << p.status().ToString();
+  ASSERT_EQ(p->facade.size(), cv::Size(32, 24));
+  // façade 0.4 + roof 0.05 + half of (vegetation 0.3 + other 0.1).
+  EXPECT_NEAR(p->facade.at<float>(12, 16), 0.65f, 1e-5);
+  EXPECT_EQ(p->window_mask.at<uint8_t>(12, 30), 255);  // 0.3 > 0.5 * 0.4
+  EXPECT_EQ(p->window_mask.at<uint8_t>(12, 2), 0);     // 0.1 < 0.5 * 0.4
 }
 
 }  // namespace

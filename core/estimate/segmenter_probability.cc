@@ -1,0 +1,56 @@
+#include "core/estimate/segmenter_probability.h"
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+#include <utility>
+
+namespace citypose {
+
+bool SegmenterProbabilityOptions::IsValid(std::string* error) const {
+  if (!(occluder_share >= 0.0 && occluder_share <= 1.0) ||
+      !(window_share > 0.0 && window_share <= 1.0) || !(min_facade >= 0.0 && min_facade < 1.0)) {
+    if (error != nullptr) {
+      *error = "occluder_share in [0, 1], window_share in (0, 1], min_facade in [0, 1)";
+    }
+    return false;
+  }
+  return true;
+}
+
+StatusOr<FacadeProbabilityMap> FacadeProbabilityFromSegmentation(
+    const SegmentationResult& segmentation, const cv::Size& size,
+    const SegmenterProbabilityOptions& options) {
+  std::string error;
+  if (!options.IsValid(&error)) return InvalidArgumentError(error);
+  for (const cv::Mat& p : segmentation.probabilities) {
+    if (p.empty() || p.type() != CV_32FC1) {
+      return InvalidArgumentError("segmentation probabilities must be CV_32FC1 maps");
+    }
+  }
+  const cv::Mat facade = segmentation.ProbabilityAt(SegClass::kFacade, size);
+  const cv::Mat roof = segmentation.ProbabilityAt(SegClass::kRoof, size);
+  const cv::Mat vegetation = segmentation.ProbabilityAt(SegClass::kVegetation, size);
+  const cv::Mat other = segmentation.ProbabilityAt(SegClass::kOther, size);
+  FacadeProbabilityMap out;
+  out.facade = facade + roof + options.occluder_share * (vegetation + other);
+  cv::min(out.facade, 1.0, out.facade);
+  if (!segmentation.window_probability.empty()) {
+    cv::Mat window;
+    cv::resize(segmentation.window_probability, window, size, 0, 0, cv::INTER_LINEAR);
+    out.window_mask = (window > options.window_share * facade) & (facade > options.min_facade);
+  }
+  return out;
+}
+
+FacadeProbabilityProvider MakeSegmenterProbabilityProvider(
+    std::shared_ptr<const Segmenter> segmenter, const SegmenterProbabilityOptions& options) {
+  return [segmenter = std::move(segmenter),
+          options](const cv::Mat& photo) -> StatusOr<FacadeProbabilityMap> {
+    if (segmenter == nullptr) return InternalError("no segmenter configured");
+    StatusOr<SegmentationResult> segmentation = segmenter->Segment(photo);
+    if (!segmentation.ok()) return segmentation.status();
+    return FacadeProbabilityFromSegmentation(*segmentation, photo.size(), options);
+  };
+}
+
+}  // namespace citypose

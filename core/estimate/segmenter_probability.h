@@ -1,0 +1,40 @@
+#pragma once
+
+// The translation stage's p(model covers this pixel) from a Segmenter (core/vision/segmenter.h):
+// the adapter between the classifier and eq. 10, so the server and the CLI configure
+// LocalizerOptions::facade_probability with one call.
+//
+// p = p(façade) + occluder_share * (p(vegetation) + p(other)): trees, people and cars hide
+// façades and sky alike and the 2.5D map knows none of them (see FacadeProbabilityMap). Roofs
+// count as façade (the model's top edge is the roof line). The window mask is where windows
+// carry most of the façade mass, the segmenter's own labelling rule.
+
+#include <memory>
+#include <string>
+
+#include "core/base/status.h"
+#include "core/estimate/translation.h"
+#include "core/vision/segmenter.h"
+
+namespace citypose {
+
+struct SegmenterProbabilityOptions {
+  double occluder_share = 0.5;
+  // Window where p(window) > window_share * p(façade) and p(façade) > min_facade.
+  double window_share = 0.5;
+  double min_facade = 0.3;
+
+  bool IsValid(std::string* error) const;
+};
+
+// The map at `size` (the photo's) from a segmentation of that photo.
+StatusOr<FacadeProbabilityMap> FacadeProbabilityFromSegmentation(
+    const SegmentationResult& segmentation, const cv::Size& size,
+    const SegmenterProbabilityOptions& options = {});
+
+// A provider that runs `segmenter` on the photo. The segmenter is shared (thread-safe by its
+// contract), so one provider serves every worker.
+FacadeProbabilityProvider MakeSegmenterProbabilityProvider(
+    std::shared_ptr<const Segmenter> segmenter, const SegmenterProbabilityOptions& options = {});
+
+}  // namespace citypose
