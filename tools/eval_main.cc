@@ -4,12 +4,18 @@
 // paper's own figures.
 //
 //   citypose-eval --map FILE --scenes DIR [--out DIR] [--limit N] [--worst K] [--threads N]
+//                 [--facade none|labels]
 //
 // Every scene goes through Localize() in-process, the entry point the server's workers call, so
 // what is measured here is what the service answers. Bad scenes (missing files, broken JSON, no
 // map coverage) are reported one by one and left out of the table; the run goes on. Writes to
 // --out: eval.csv (one row per scene), ranked_errors.png (the paper's Fig. 6) and
 // worst_NN_NAME.png (Fig. 7-style triptychs of the K worst scenes).
+//
+// --facade says where the translation stage's p(façade) comes from: "none" (no classifier, as a
+// server started without one: the sensor position is kept) or "labels" (each scene's
+// NAME_label.png, an oracle segmenter: the translation stage's accuracy without segmentation
+// errors).
 
 #include <algorithm>
 #include <atomic>
@@ -28,6 +34,7 @@
 #include <vector>
 
 #include "core/estimate/localizer.h"
+#include "core/estimate/translation.h"
 #include "core/geo/rotation.h"
 #include "core/map/city_map.h"
 #include "core/map/in_memory_tile_source.h"
@@ -49,10 +56,11 @@ using eval::ErrorList;
 struct EvalOptions {
   std::string map_path;
   std::string scenes_dir;
-  std::string out_dir;  // empty: print only
-  int limit = 0;        // 0: all scenes
-  int worst = 6;        // triptychs written
-  int threads = 1;      // > 1 runs scenes concurrently (timings then include contention)
+  std::string out_dir;          // empty: print only
+  int limit = 0;                // 0: all scenes
+  int worst = 6;                // triptychs written
+  int threads = 1;              // > 1 runs scenes concurrently (timings then include contention)
+  std::string facade = "none";  // "none" or "labels", see the file comment
 
   bool IsValid(std::string* error) const {
     if (map_path.empty() || scenes_dir.empty()) {
@@ -61,6 +69,10 @@ struct EvalOptions {
     }
     if (limit < 0 || worst < 0) {
       *error = "--limit and --worst must be >= 0";
+      return false;
+    }
+    if (facade != "none" && facade != "labels") {
+      *error = "--facade must be none or labels";
       return false;
     }
     if (threads < 1 || threads > 64) {
@@ -121,7 +133,7 @@ StatusOr<CityMap> LoadMap(const std::string& path) {
 }
 
 SceneOutcome EvaluateScene(const std::string& dir, const std::string& name, const CityMap& map,
-                           const LocalizerOptions& localizer) {
+                           const LocalizerOptions& base_options, bool facade_from_labels) {
   SceneOutcome out;
   out.name = name;
   out.status = "BAD_SCENE";
@@ -143,6 +155,20 @@ SceneOutcome EvaluateScene(const std::string& dir, const std::string& name, cons
       eval::RotationErrorDeg(scene->sensor.world_from_cam, scene->truth.world_from_cam);
   out.sensor_position_m = eval::PositionErrorM(scene->sensor.position, scene->truth.position);
 
+  LocalizerOptions localizer = base_options;
+  std::string note;
+  if (facade_from_labels) {
+    const cv::Mat label =
+        scene->label_path.empty() ? cv::Mat() : cv::imread(scene->label_path, cv::IMREAD_UNCHANGED);
+    if (label.type() == CV_8UC1 && label.size() == scene->image.size()) {
+      const FacadeProbabilityMap probability = FacadeProbabilityFromLabels(label);
+      localizer.facade_probability = [probability](const cv::Mat&) {
+        return StatusOr<FacadeProbabilityMap>(probability);
+      };
+    } else {
+      note = " [--facade labels: no usable NAME_label.png]";
+    }
+  }
   LocalizeQuery query;
   query.image = scene->image;
   query.camera = scene->camera;
@@ -167,7 +193,7 @@ SceneOutcome EvaluateScene(const std::string& dir, const std::string& name, cons
     out.world_from_cam = scene->sensor.world_from_cam;
   } else {
     out.status = LocalizeStatusName(result->status);
-    out.message = result->message;
+    out.message = result->message + note;
     out.position = result->position;
     out.height_above_ground_m = result->height_above_ground_m;
     out.world_from_cam = result->world_from_cam;
@@ -282,6 +308,9 @@ int Run(int argc, char** argv) {
   add("worst", po::value(&opt.worst)->default_value(opt.worst), "triptychs of the K worst scenes");
   add("threads", po::value(&opt.threads)->default_value(opt.threads),
       "scenes run concurrently (timings are per call, so > 1 inflates them)");
+  add("facade", po::value(&opt.facade)->default_value(opt.facade),
+      "p(facade) for the translation stage: none (sensor position kept) or labels "
+      "(NAME_label.png as an oracle segmenter)");
   po::variables_map vm;
   try {
     po::store(po::parse_command_line(argc, argv, desc), vm);
@@ -334,7 +363,8 @@ int Run(int argc, char** argv) {
   size_t done = 0;
   auto worker = [&] {
     for (size_t i = next++; i < names->size(); i = next++) {
-      outcomes[i] = EvaluateScene(opt.scenes_dir, (*names)[i], *map, localizer);
+      outcomes[i] =
+          EvaluateScene(opt.scenes_dir, (*names)[i], *map, localizer, opt.facade == "labels");
       const SceneOutcome& o = outcomes[i];
       std::lock_guard<std::mutex> lock(print_mutex);
       ++done;
@@ -378,8 +408,9 @@ int Run(int argc, char** argv) {
     if (!o.map_name.empty() && o.map_name != map_file) ++other_map;
   }
   const size_t evaluated = sensor.rotation_deg.size();
-  std::printf("\ncitypose-eval: %zu scenes, %zu evaluated, %zu bad (left out)\n", names->size(),
-              evaluated, bad);
+  std::printf("\ncitypose-eval: %zu scenes, %zu evaluated, %zu bad (left out); p(facade): %s\n",
+              names->size(), evaluated, bad,
+              opt.facade == "labels" ? "label images (oracle)" : "none (no classifier)");
   if (other_map > 0) {
     std::printf("note: %zu scenes name another map file than %s (fine for a pack built from it)\n",
                 other_map, map_file.c_str());

@@ -41,7 +41,20 @@ list(LENGTH triptychs nt)
 if(NOT EXISTS ${WORK}/out/ranked_errors.png OR NOT nt EQUAL 2)
   message(FATAL_ERROR "expected ranked_errors.png and 2 triptychs, found ${nt}")
 endif()
+# The label images as the translation stage's p(facade) (the oracle segmenter).
+execute_process(COMMAND ${EVAL} --map ${MAP} --scenes ${WORK}/scenes --out ${WORK}/out-labels
+                        --worst 1 --facade labels
+                RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+string(FIND "${out}" "p(facade): label images" at)
+if(NOT rc EQUAL 0 OR at EQUAL -1)
+  message(FATAL_ERROR "--facade labels failed (${rc}): ${out} ${err}")
+endif()
 # Usage errors are exit code 2, a directory without any usable scene is 1.
+execute_process(COMMAND ${EVAL} --map ${MAP} --scenes ${WORK}/scenes --facade magic
+                RESULT_VARIABLE rc OUTPUT_QUIET ERROR_QUIET)
+if(NOT rc EQUAL 2)
+  message(FATAL_ERROR "--facade magic should exit 2, got ${rc}")
+endif()
 execute_process(COMMAND ${EVAL} --scenes ${WORK}/scenes RESULT_VARIABLE rc OUTPUT_QUIET ERROR_QUIET)
 if(NOT rc EQUAL 2)
   message(FATAL_ERROR "missing --map should exit 2, got ${rc}")
