@@ -4,7 +4,7 @@
 // paper's own figures.
 //
 //   citypose-eval --map FILE --scenes DIR [--out DIR] [--limit N] [--worst K] [--threads N]
-//                 [--facade none|labels]
+//                 [--facade none|labels|patch] [--segmenter-model FILE]
 //
 // Every scene goes through Localize() in-process, the entry point the server's workers call, so
 // what is measured here is what the service answers. Bad scenes (missing files, broken JSON, no
@@ -15,7 +15,8 @@
 // --facade says where the translation stage's p(façade) comes from: "none" (no classifier, as a
 // server started without one: the sensor position is kept) or "labels" (each scene's
 // NAME_label.png, an oracle segmenter: the translation stage's accuracy without segmentation
-// errors).
+// errors) or "patch" (the repository's patch classifier, models/patch_segmenter.yml.gz unless
+// --segmenter-model says otherwise, run inside Localize as a configured server would).
 
 #include <algorithm>
 #include <atomic>
@@ -34,6 +35,7 @@
 #include <vector>
 
 #include "core/estimate/localizer.h"
+#include "core/estimate/segmenter_probability.h"
 #include "core/estimate/translation.h"
 #include "core/geo/rotation.h"
 #include "core/map/city_map.h"
@@ -41,6 +43,7 @@
 #include "core/map/map_pack.h"
 #include "core/synth/osm_scene_loader.h"
 #include "core/synth/scene_geometry.h"
+#include "core/vision/patch_classifier_segmenter.h"
 #include "proto/map_file.h"
 #include "tools/eval/eval_metrics.h"
 #include "tools/eval/eval_plots.h"
@@ -60,7 +63,8 @@ struct EvalOptions {
   int limit = 0;                // 0: all scenes
   int worst = 6;                // triptychs written
   int threads = 1;              // > 1 runs scenes concurrently (timings then include contention)
-  std::string facade = "none";  // "none" or "labels", see the file comment
+  std::string facade = "none";  // "none", "labels" or "patch", see the file comment
+  std::string segmenter_model;  // --facade patch; empty: the repository's model
 
   bool IsValid(std::string* error) const {
     if (map_path.empty() || scenes_dir.empty()) {
@@ -71,8 +75,8 @@ struct EvalOptions {
       *error = "--limit and --worst must be >= 0";
       return false;
     }
-    if (facade != "none" && facade != "labels") {
-      *error = "--facade must be none or labels";
+    if (facade != "none" && facade != "labels" && facade != "patch") {
+      *error = "--facade must be none, labels or patch";
       return false;
     }
     if (threads < 1 || threads > 64) {
@@ -310,7 +314,9 @@ int Run(int argc, char** argv) {
       "scenes run concurrently (timings are per call, so > 1 inflates them)");
   add("facade", po::value(&opt.facade)->default_value(opt.facade),
       "p(facade) for the translation stage: none (sensor position kept) or labels "
-      "(NAME_label.png as an oracle segmenter)");
+      "(NAME_label.png as an oracle segmenter) or patch (the patch classifier)");
+  add("segmenter-model", po::value(&opt.segmenter_model),
+      "patch classifier model (default: the repository's models/patch_segmenter.yml.gz)");
   po::variables_map vm;
   try {
     po::store(po::parse_command_line(argc, argv, desc), vm);
@@ -356,7 +362,21 @@ int Run(int argc, char** argv) {
                std::chrono::duration<double>(std::chrono::steady_clock::now() - t_load).count(),
                names->size(), opt.scenes_dir.c_str());
 
-  const LocalizerOptions localizer;
+  LocalizerOptions localizer;
+  if (opt.facade == "patch") {
+    PatchClassifierOptions seg_options;
+    seg_options.model_path = opt.segmenter_model.empty() ? std::string(CITYPOSE_SOURCE_DIR) + "/" +
+                                                               kDefaultPatchModelRelativePath
+                                                         : opt.segmenter_model;
+    StatusOr<std::unique_ptr<PatchClassifierSegmenter>> segmenter =
+        PatchClassifierSegmenter::Create(seg_options);
+    if (!segmenter.ok()) {
+      std::cerr << "citypose-eval: " << segmenter.status().ToString() << "\n";
+      return 1;
+    }
+    localizer.facade_probability = MakeSegmenterProbabilityProvider(
+        std::shared_ptr<const Segmenter>(std::move(segmenter).value()));
+  }
   std::vector<SceneOutcome> outcomes(names->size());
   std::atomic<size_t> next{0};
   std::mutex print_mutex;
@@ -410,7 +430,9 @@ int Run(int argc, char** argv) {
   const size_t evaluated = sensor.rotation_deg.size();
   std::printf("\ncitypose-eval: %zu scenes, %zu evaluated, %zu bad (left out); p(facade): %s\n",
               names->size(), evaluated, bad,
-              opt.facade == "labels" ? "label images (oracle)" : "none (no classifier)");
+              opt.facade == "labels"  ? "label images (oracle)"
+              : opt.facade == "patch" ? "patch classifier"
+                                      : "none (no classifier)");
   if (other_map > 0) {
     std::printf("note: %zu scenes name another map file than %s (fine for a pack built from it)\n",
                 other_map, map_file.c_str());

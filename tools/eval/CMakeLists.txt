@@ -13,6 +13,8 @@ add_executable(citypose-eval ${CMAKE_CURRENT_SOURCE_DIR}/../eval_main.cc)
 target_link_libraries(citypose-eval PRIVATE citypose_eval citypose_estimate Boost::program_options
                                             Threads::Threads)
 citypose_set_warnings(citypose-eval)
+# --facade patch finds the repository's segmenter model by default.
+target_compile_definitions(citypose-eval PRIVATE CITYPOSE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 # Next to the other tools (build/tools/citypose-eval), where the README's commands look.
 set_target_properties(citypose-eval PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/..)
 

@@ -49,6 +49,13 @@ string(FIND "${out}" "p(facade): label images" at)
 if(NOT rc EQUAL 0 OR at EQUAL -1)
   message(FATAL_ERROR "--facade labels failed (${rc}): ${out} ${err}")
 endif()
+# The repository's patch classifier inside Localize, as a configured server runs it.
+execute_process(COMMAND ${EVAL} --map ${MAP} --scenes ${WORK}/scenes --worst 0 --facade patch
+                RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+string(FIND "${out}" "p(facade): patch classifier" at)
+if(NOT rc EQUAL 0 OR at EQUAL -1)
+  message(FATAL_ERROR "--facade patch failed (${rc}): ${out} ${err}")
+endif()
 # Usage errors are exit code 2, a directory without any usable scene is 1.
 execute_process(COMMAND ${EVAL} --map ${MAP} --scenes ${WORK}/scenes --facade magic
                 RESULT_VARIABLE rc OUTPUT_QUIET ERROR_QUIET)
