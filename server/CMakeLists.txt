@@ -33,6 +33,12 @@ citypose_set_warnings(citypose_server_backend)
 add_library(citypose_http STATIC ${CMAKE_CURRENT_SOURCE_DIR}/http_server.cc)
 target_link_libraries(citypose_http PUBLIC citypose_server_core Boost::headers Threads::Threads)
 citypose_set_warnings(citypose_http)
+if(CITYPOSE_SANITIZE STREQUAL "thread")
+  # Asio's fenced blocks use std::atomic_thread_fence, which TSan does not model (GCC 12 warns
+  # -Wtsan, an error here). The scheduler's mutex already orders handler hand-offs, so the
+  # fences are dropped in TSan builds only.
+  target_compile_definitions(citypose_http PRIVATE BOOST_ASIO_DISABLE_FENCED_BLOCK)
+endif()
 
 add_executable(citypose-server ${CMAKE_CURRENT_SOURCE_DIR}/main.cc)
 target_link_libraries(citypose-server PRIVATE citypose_http citypose_server_backend
