@@ -173,15 +173,19 @@ YawEstimate Solve(const std::vector<HorizontalLine>& lines, const std::vector<Hy
   best.score = -1.0;
   Normals normals(lines.size());
   for (double peak : HypothesisPeaks(hyps, sigma, options.max_peaks)) {
-    double phi = peak;
-    Evaluation e;
-    for (int iteration = 0;; ++iteration) {
-      assign(phi, &normals);
-      e = Evaluate(lines, normals, phi, sin_sigma);
-      if (iteration == options.refine_iterations || e.inliers.size() < 2) break;
-      const double refined = RefinePhi(lines, e, phi);
-      if (std::abs(refined) > max_correction) break;
-      phi = refined;
+    assign(peak, &normals);
+    Evaluation e = Evaluate(lines, normals, peak, sin_sigma);
+    // Least squares is not robust: a few long lines explained by the wrong façade can pull the
+    // yaw away from the consensus (LES scene: from -3.5 to -10.3 degrees, losing 23 of 63
+    // inliers). A step is kept only when the re-assigned consensus score improves.
+    for (int iteration = 0; iteration < options.refine_iterations && e.inliers.size() >= 2;
+         ++iteration) {
+      const double refined = RefinePhi(lines, e, e.phi);
+      if (!(std::abs(refined) <= max_correction)) break;
+      assign(refined, &normals);
+      Evaluation next = Evaluate(lines, normals, refined, sin_sigma);
+      if (!(next.score > e.score)) break;
+      e = std::move(next);
     }
     if (e.score > best.score) best = std::move(e);
   }
