@@ -3,7 +3,9 @@
 #include <fstream>
 
 #include "core/map/in_memory_tile_source.h"
+#include "core/estimate/segmenter_probability.h"
 #include "core/map/map_pack.h"
+#include "core/vision/patch_classifier_segmenter.h"
 #include "proto/map_file.h"
 
 namespace citypose::server {
@@ -20,7 +22,18 @@ bool LooksLikeMapPack(const std::string& path) {
 
 StatusOr<std::unique_ptr<CityMapBackend>> CityMapBackend::FromSource(
     std::shared_ptr<const TileSource> source, std::string name,
-    const CityMapBackendOptions& options) {
+    const CityMapBackendOptions& given) {
+  CityMapBackendOptions options = given;
+  if (!options.facade_model.empty()) {
+    PatchClassifierOptions classifier;
+    classifier.model_path = options.facade_model;
+    StatusOr<std::unique_ptr<PatchClassifierSegmenter>> segmenter =
+        PatchClassifierSegmenter::Create(classifier);
+    if (!segmenter.ok()) return segmenter.status();
+    // One segmenter (thread-safe, immutable after Create) serves every worker.
+    options.localizer.facade_probability = MakeSegmenterProbabilityProvider(
+        std::shared_ptr<const Segmenter>(std::move(segmenter).value()));
+  }
   // Invalid estimator options are the operator's mistake, not the client's: refuse to start
   // rather than answer every request with an error.
   if (std::string why; !options.localizer.IsValid(&why)) {

@@ -38,6 +38,7 @@ int Fail(const std::string& message) {
 int main(int argc, char** argv) {
   ServerOptions options;
   size_t cache_mb = 256;
+  std::string facade_model = "auto";
   int64_t header_ms = 0, body_ms = 0, write_ms = 0, idle_ms = 0;
   std::string port_file;
   bool no_access_log = false;
@@ -51,6 +52,10 @@ int main(int argc, char** argv) {
        "map to serve: .osm / .osm.pbf / .geojson (imported into memory at start) or a map pack "
        "from citypose-mapbuild (read per tile through the cache)")
       ("cache-mb", po::value(&cache_mb)->default_value(cache_mb), "tile cache budget, MiB")
+      ("facade-model", po::value(&facade_model)->default_value(facade_model),
+       "patch classifier for p(facade), which the translation stage needs: a model file, "
+       "'none', or 'auto' (models/patch_segmenter.yml.gz under the working directory if it "
+       "exists, else none: positions are then never corrected)")
       ("listen", po::value(&options.listen_address)->default_value(options.listen_address),
        "address to bind")
       ("port", po::value(&options.port)->default_value(options.port), "TCP port (0: ephemeral)")
@@ -138,12 +143,18 @@ int main(int argc, char** argv) {
   const auto load_start = std::chrono::steady_clock::now();
   citypose::server::CityMapBackendOptions backend_options;
   backend_options.cache_bytes = cache_mb << 20;
+  if (facade_model == "auto") {
+    const char* kDefaultModel = "models/patch_segmenter.yml.gz";
+    facade_model = std::ifstream(kDefaultModel).good() ? kDefaultModel : "none";
+  }
+  if (facade_model != "none") backend_options.facade_model = facade_model;
   auto backend = citypose::server::CityMapBackend::Load(options.map_path, backend_options);
   if (!backend.ok()) return Fail("cannot load --map: " + backend.status().ToString());
   const auto map = (*backend)->map_info();
   Log({{"event", "map_loaded"},
        {"map", options.map_path},
        {"buildings", map.buildings},
+       {"facadeModel", facade_model},
        {"tiles", map.tiles},
        {"seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - load_start).count()}});
 
