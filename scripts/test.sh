@@ -16,15 +16,12 @@ ninja -C build -j"$JOBS"
 echo "== tests =="
 (cd build && ctest --output-on-failure --timeout 300 -j"$JOBS")
 
-echo "== ThreadSanitizer: tile cache, map pack reads and worker pool =="
+echo "== ThreadSanitizer: tile cache, concurrent pack reads, worker pool, the server =="
 cmake -S . -B build-tsan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCITYPOSE_SANITIZE=thread \
   -DCITYPOSE_BUILD_BENCHMARKS=OFF >/dev/null
-TSAN_TARGETS=$(ninja -C build-tsan -t targets all | grep -oE '^(map_tile_cache_test|map_map_pack_test|server_worker_pool_test)(:| )' | tr -d ': ' | sort -u || true)
-if [ -n "$TSAN_TARGETS" ]; then
-  # shellcheck disable=SC2086
-  ninja -C build-tsan -j"$JOBS" $TSAN_TARGETS
-  (cd build-tsan && TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1" \
-     ctest --output-on-failure --timeout 600 -R '^(map/tile_cache_test|map/map_pack_test|server/worker_pool_test)\.')
-else
-  echo "no TSan targets yet"
-fi
+ninja -C build-tsan -j"$JOBS" map_tile_cache_test map_map_pack_test server_worker_pool_test \
+  integration_server_test
+# The one suppression is GDAL's start-up lock order inside OpenCV (not our code).
+(cd build-tsan && TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 suppressions=$PWD/../tests/tsan.supp" \
+   ctest --output-on-failure --timeout 600 \
+     -R '^(map/tile_cache_test|map/map_pack_test|server/worker_pool_test|integration/server_test)\.')

@@ -38,7 +38,7 @@ int Fail(const std::string& message) {
 int main(int argc, char** argv) {
   ServerOptions options;
   size_t cache_mb = 256;
-  std::string facade_model = "auto";
+  std::string facade_model = "none";
   int64_t header_ms = 0, body_ms = 0, write_ms = 0, idle_ms = 0;
   std::string port_file;
   bool no_access_log = false;
@@ -54,8 +54,10 @@ int main(int argc, char** argv) {
       ("cache-mb", po::value(&cache_mb)->default_value(cache_mb), "tile cache budget, MiB")
       ("facade-model", po::value(&facade_model)->default_value(facade_model),
        "patch classifier for p(facade), which the translation stage needs: a model file, "
-       "'none', or 'auto' (models/patch_segmenter.yml.gz under the working directory if it "
-       "exists, else none: positions are then never corrected)")
+       "'auto' (models/patch_segmenter.yml.gz under the working directory if it exists), or "
+       "'none'. Default none: the translation's confidence is not yet calibrated for the "
+       "classifier (on synthetic scenes too many confident answers were metres off), so by "
+       "default positions are kept and POSE requests answer ORIENTATION_ONLY")
       ("listen", po::value(&options.listen_address)->default_value(options.listen_address),
        "address to bind")
       ("port", po::value(&options.port)->default_value(options.port), "TCP port (0: ephemeral)")

@@ -282,7 +282,16 @@ TEST_F(ServerTest, HealthReadinessMetricsMapAndBuildings) {
   // A localize first, so that the metrics have something to count.
   v1::LocalizeResponse response;
   ExpectLocalized(PostJson(JsonBody()), &response);
+  // A request is counted when its response has been written, which can be just after the
+  // client has read it: poll briefly instead of racing the server's write completion.
   auto metrics = Fetch(port_, "GET", "/metrics");
+  for (int attempt = 0; attempt < 100 && metrics &&
+                        metrics->body.find("route=\"/v1/localize\",method=\"POST\",code=\"200\"} 1") ==
+                            std::string::npos;
+       ++attempt) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    metrics = Fetch(port_, "GET", "/metrics");
+  }
   ASSERT_TRUE(metrics);
   EXPECT_EQ(metrics->status, 200);
   EXPECT_THAT(metrics->Header("Content-Type"), HasSubstr("text/plain; version=0.0.4"));
