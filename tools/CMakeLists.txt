@@ -46,3 +46,31 @@ endif()
 
 # Evaluation (issue 3): citypose-eval and its tests.
 add_subdirectory(eval)
+
+# citypose-localize (issues 4 and 6): one request answered by the server's own backend, codec
+# and decoder, without HTTP. Linking citypose_server_backend (not copying it) keeps the CLI's
+# answer the server's answer.
+citypose_add_tool(citypose-localize localize_main.cc citypose_server_backend citypose_synth
+                  nlohmann_json::nlohmann_json opencv_imgcodecs opencv_imgproc)
+# --facade-model auto also finds the repository's classifier when run from a build directory.
+target_compile_definitions(citypose-localize PRIVATE CITYPOSE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+if(CITYPOSE_BUILD_TESTS)
+  # The wire contract's example request against the shipped demo city: a 200-style answer
+  # (the 8x6 photo has no lines, so the status says the sensor pose was kept).
+  add_test(NAME tools/localize_example_request
+           COMMAND citypose-localize --map ${PROJECT_SOURCE_DIR}/data/demo-city.osm
+                   --request ${PROJECT_SOURCE_DIR}/proto/examples/localize_request.json)
+  set_tests_properties(tools/localize_example_request PROPERTIES
+                       PASS_REGULAR_EXPRESSION "\"quality\":{[^}]*\"status\":\"[A-Z_]+\"")
+  # Outside the map: the server's FAILED_PRECONDITION body, saying where coverage is.
+  file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/localize_outside_coverage.json
+       "{\"intrinsics\": {\"horizontalFovDeg\": 63.0},\n"
+       " \"sensor\": {\"latitude\": 48.8566, \"longitude\": 2.3522,\n"
+       "            \"orientation\": {\"headingDeg\": 130, \"pitchDeg\": 5, \"rollDeg\": -1}}}\n")
+  add_test(NAME tools/localize_outside_coverage
+           COMMAND citypose-localize --map ${PROJECT_SOURCE_DIR}/data/demo-city.osm
+                   --request ${CMAKE_CURRENT_BINARY_DIR}/localize_outside_coverage.json
+                   --image ${PROJECT_SOURCE_DIR}/proto/examples/photo.png)
+  set_tests_properties(tools/localize_outside_coverage PROPERTIES
+                       PASS_REGULAR_EXPRESSION "\"status\":\"FAILED_PRECONDITION\"")
+endif()

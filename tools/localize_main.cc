@@ -1,0 +1,464 @@
+// citypose-localize: one LocalizeRequest answered without HTTP (issues 4 and 6).
+//
+//   citypose-localize --map FILE --request REQ.json [--image IMG] [--overlay OUT.png]
+//                     [--facade-model none|auto|FILE] [--pretty]
+//
+// Prints the LocalizeResponse JSON of DESIGN.md §3 on stdout and exits 0, or prints the error body
+// the server would answer with (same JSON, same reasons) and exits 1; usage errors exit 2. It
+// runs the server's own path on purpose, so a CLI answer reproduces a server answer: the map and
+// the facade model are loaded by the server's CityMapBackend, the request is read by the wire
+// codec, the photo goes through the same header budget check and decoder, and the response is
+// written by the same writer. Only the transport (and the queue) is missing.
+//
+// REQ.json is a LocalizeRequest (with a base64 "image", or without one when --image is given)
+// or a DESIGN.md §4 scene file {"request": ..., "truth": ..., "map": ...}, whose request is used
+// and whose photo NAME.jpg / NAME.png next to it is found when --image is not given.
+
+#include <Eigen/Core>
+#include <boost/program_options.hpp>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <iterator>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "core/base/status.h"
+#include "core/estimate/localize_types.h"
+#include "core/geo/camera.h"
+#include "core/geo/local_frame.h"
+#include "core/synth/osm_scene_loader.h"
+#include "core/synth/scene_geometry.h"
+#include "core/synth/scene_renderer.h"
+#include "proto/api_error.h"
+#include "proto/image_decode.h"
+#include "proto/localize_codec.h"
+#include "server/city_map_backend.h"
+#include "server/server_options.h"
+
+namespace po = boost::program_options;
+using nlohmann::json;
+
+namespace citypose {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using wire::ApiError;
+using wire::ApiErrorOr;
+
+// The evaluator's triptychs use red for the sensor and blue for the estimate; the same here so
+// the two tools' pictures read alike (a lighter blue: it has to stand out on façades and sky).
+const cv::Scalar kSensorColour(40, 40, 230);
+const cv::Scalar kEstimateColour(255, 170, 0);
+const cv::Scalar kWhite(255, 255, 255);
+const cv::Scalar kBlack(0, 0, 0);
+
+struct CliOptions {
+  std::string map_path;
+  std::string request_path;
+  std::string image_path;
+  std::string overlay_path;
+  std::string facade_model = "none";
+  bool pretty = false;
+};
+
+// The request and where its photo comes from.
+struct LoadedRequest {
+  wire::LocalizeRequestData data;
+  std::string image_bytes;  // encoded JPEG/PNG
+};
+
+double Millis(Clock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); }
+
+std::string Dump(const std::string& one_line_json, bool pretty) {
+  if (!pretty) return one_line_json;
+  return json::parse(one_line_json).dump(2);
+}
+
+// stdout carries exactly one JSON document (the response or the error body) so scripts can
+// parse it; stderr gets one human line saying what went wrong.
+int PrintError(const ApiError& error, bool pretty) {
+  std::cout << Dump(wire::WriteErrorJson(error), pretty) << "\n";
+  std::cerr << "citypose-localize: " << error.status << ": " << error.message << "\n";
+  return 1;
+}
+
+// The server's reasons for a Status from the estimator (server/service.cc ReasonFor).
+std::string ReasonFor(const Status& status) {
+  switch (status.code()) {
+    case StatusCode::kFailedPrecondition:
+      return "NO_MAP_COVERAGE";
+    case StatusCode::kDeadlineExceeded:
+      return "DEADLINE_EXCEEDED";
+    case StatusCode::kCancelled:
+      return "CLIENT_CLOSED_REQUEST";
+    case StatusCode::kInvalidArgument:
+      return "INVALID_QUERY";
+    default:
+      return "";
+  }
+}
+
+std::optional<std::string> ReadFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return std::nullopt;
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (in.bad()) return std::nullopt;
+  return bytes;
+}
+
+// NAME.jpg / NAME.png next to a scene file NAME.json (DESIGN.md §4), as the evaluator finds it.
+std::optional<std::string> ScenePhotoPath(const std::string& scene_path) {
+  std::filesystem::path base(scene_path);
+  base.replace_extension();
+  for (const char* ext : {".jpg", ".jpeg", ".png", ".JPG", ".JPEG", ".PNG"}) {
+    const std::string candidate = base.string() + ext;
+    if (std::error_code ec; std::filesystem::is_regular_file(candidate, ec)) return candidate;
+  }
+  return std::nullopt;
+}
+
+ApiErrorOr<LoadedRequest> LoadRequest(const CliOptions& cli) {
+  const std::optional<std::string> text = ReadFile(cli.request_path);
+  if (!text) {
+    return ApiError::Make(404, "NOT_FOUND", "REQUEST_FILE_NOT_FOUND",
+                          "cannot read --request " + cli.request_path);
+  }
+  wire::RequestParseOptions parse;
+  parse.max_deadline_ms = server::ServerOptions{}.max_deadline_ms;
+  // With --image the photo is a file, as in the server's multipart form: a second one in the
+  // JSON would leave it unclear which was localized.
+  parse.image = cli.image_path.empty() ? wire::ImageField::kRequired : wire::ImageField::kOptional;
+
+  // A scene file nests the request; LocalizeRequest has no field "request", so its presence
+  // tells the two apart. Anything that is not a JSON object goes to the codec, whose
+  // INVALID_JSON error is the server's.
+  const json doc = json::parse(*text, nullptr, /*allow_exceptions=*/false);
+  const bool is_scene = doc.is_object() && doc.contains("request");
+  std::string image_path = cli.image_path;
+  if (is_scene && image_path.empty()) {
+    // Scenes never carry the photo inline; it sits next to the JSON.
+    parse.image = wire::ImageField::kOptional;
+    if (std::optional<std::string> photo = ScenePhotoPath(cli.request_path)) image_path = *photo;
+  }
+  ApiErrorOr<wire::LocalizeRequestData> parsed =
+      is_scene ? wire::ParseLocalizeRequestValue(doc["request"], parse, "request.")
+               : wire::ParseLocalizeRequest(*text, parse);
+  if (!parsed.ok()) return parsed.error();
+
+  LoadedRequest out;
+  out.data = std::move(parsed).value();
+  if (!cli.image_path.empty() && !out.data.image.empty()) {
+    return ApiError::InvalidArgument(
+        "image", "CONFLICTING_FIELDS",
+        "the request carries an \"image\" and --image gives another; give one of them");
+  }
+  if (!out.data.image.empty()) {
+    out.image_bytes = std::move(out.data.image);
+    out.data.image.clear();
+  } else if (image_path.empty()) {
+    return ApiError::InvalidArgument("image", "REQUIRED_FIELD_MISSING",
+                                     "the scene " + cli.request_path +
+                                         " has no photo next to it (NAME.jpg or NAME.png); "
+                                         "give --image");
+  } else if (std::optional<std::string> bytes = ReadFile(image_path)) {
+    out.image_bytes = std::move(*bytes);
+  } else {
+    return ApiError::Make(404, "NOT_FOUND", "IMAGE_FILE_NOT_FOUND", "cannot read " + image_path,
+                          "image");
+  }
+  return out;
+}
+
+// --- overlay --------------------------------------------------------------------------------
+
+CameraPose PoseInFrame(const LocalEnuFrame& frame, const LatLon& position, double height_m,
+                       const Eigen::Matrix3d& world_from_cam) {
+  CameraPose pose;
+  // The rotation is ENU at `position`, used as-is in the frame at the sensor: over the metres
+  // between the two the ENU axes turn by microradians.
+  pose.world_from_cam = world_from_cam;
+  pose.cam_in_world = frame.EnuFromWgs84(position);
+  pose.cam_in_world.z() = height_m;  // the model's ground is z = 0
+  return pose;
+}
+
+void Text(cv::Mat* img, const std::string& text, cv::Point at, double scale,
+          const cv::Scalar& colour = kBlack, int thickness = 1) {
+  cv::putText(*img, text, at, cv::FONT_HERSHEY_SIMPLEX, scale, colour, thickness, cv::LINE_AA);
+}
+
+// Top-down footprints round the two poses, north up, each pose as a dot and a view wedge: shows
+// which way the correction moved the camera, which the outlines alone hide.
+void DrawMapInset(const SceneGeometry& geometry, const PinholeCamera& camera,
+                  const CameraPose& sensor, const CameraPose& estimate, cv::Mat* image) {
+  const int size = std::max(120, std::min(image->cols, image->rows) / 3);
+  const int margin = std::max(6, size / 30);
+  const cv::Rect where(image->cols - size - margin, image->rows - size - margin, size, size);
+  if (where.x < 0 || where.y < 0) return;  // a tiny photo: no room for a map
+  cv::Mat inset(size, size, CV_8UC3, cv::Scalar(245, 245, 245));
+  const Eigen::Vector2d s = sensor.cam_in_world.head<2>();
+  const Eigen::Vector2d e = estimate.cam_in_world.head<2>();
+  const Eigen::Vector2d centre = 0.5 * (s + e);
+  const double extent = std::max(120.0, (s - e).norm() + 60.0);  // metres across
+  const double scale = size / extent;
+  auto to_px = [&](const Eigen::Vector2d& p) {
+    return cv::Point(static_cast<int>(std::lround((p.x() - centre.x()) * scale + size / 2.0)),
+                     static_cast<int>(std::lround(size / 2.0 - (p.y() - centre.y()) * scale)));
+  };
+  for (const ExtrudedBuilding& b : geometry.model().buildings) {
+    std::vector<std::vector<cv::Point>> polys;
+    for (const auto& ring : b.rings) {
+      std::vector<cv::Point> poly;
+      for (const Eigen::Vector2d& p : ring) poly.push_back(to_px(p));
+      if (poly.size() >= 3) polys.push_back(std::move(poly));
+    }
+    if (polys.empty()) continue;
+    cv::fillPoly(inset, polys, cv::Scalar(200, 200, 200), cv::LINE_AA);
+    cv::polylines(inset, polys, true, cv::Scalar(110, 110, 110), 1, cv::LINE_AA);
+  }
+  const double half_fov = std::atan2(0.5 * camera.width, camera.fx);
+  auto wedge = [&](const CameraPose& p, const cv::Scalar& colour) {
+    const Eigen::Vector3d axis = p.world_from_cam.col(2);  // the optical axis in ENU
+    const double yaw = std::atan2(axis.y(), axis.x());     // counter-clockwise from east
+    const cv::Point c = to_px(p.cam_in_world.head<2>());
+    const double wedge_m = 0.15 * extent;
+    for (double d : {-half_fov, half_fov}) {
+      const Eigen::Vector2d tip = p.cam_in_world.head<2>() +
+                                  wedge_m * Eigen::Vector2d(std::cos(yaw + d), std::sin(yaw + d));
+      cv::line(inset, c, to_px(tip), colour, 2, cv::LINE_AA);
+    }
+    cv::circle(inset, c, 4, colour, cv::FILLED, cv::LINE_AA);
+  };
+  wedge(sensor, kSensorColour);
+  wedge(estimate, kEstimateColour);
+  const int bar = static_cast<int>(std::lround(20.0 * scale));
+  cv::line(inset, {8, size - 10}, {8 + bar, size - 10}, kBlack, 2);
+  Text(&inset, "20 m", {12 + bar, size - 6}, 0.4);
+  Text(&inset, "N", {size - 16, 16}, 0.45);
+  cv::rectangle(inset, {0, 0}, {size - 1, size - 1}, kBlack, 1);
+  inset.copyTo((*image)(where));
+}
+
+// The photo with the model outline from the sensor pose and from the estimate, a legend and a
+// map inset. The model is the map round the sensor, as the estimator saw it.
+Status WriteOverlay(const std::string& path, const server::CityMapBackend& backend,
+                    const cv::Mat& photo, const PinholeCamera& camera, const SensorPose& sensor,
+                    const LocalizeResult& result) {
+  // DrawModelOutline draws up to 400 m; a little more map keeps the far corners' façades.
+  StatusOr<std::vector<Building>> buildings = backend.BuildingsWithin(sensor.position, 450.0);
+  if (!buildings.ok()) return buildings.status();
+  const LocalEnuFrame frame(sensor.position);
+  StatusOr<SceneGeometry> geometry =
+      SceneGeometry::Build(SceneModelFromBuildings(frame, *buildings));
+  if (!geometry.ok()) return geometry.status();
+  const CameraPose sensor_pose =
+      PoseInFrame(frame, sensor.position, sensor.height_above_ground_m, sensor.world_from_cam);
+  const CameraPose estimate_pose =
+      PoseInFrame(frame, result.position, result.height_above_ground_m, result.world_from_cam);
+
+  cv::Mat out;
+  if (photo.channels() == 1) {
+    cv::cvtColor(photo, out, cv::COLOR_GRAY2BGR);
+  } else {
+    out = photo.clone();
+  }
+  // Sensor first, so where the two agree the estimate's colour is the one on top.
+  if (Status s = DrawModelOutline(*geometry, sensor_pose, camera, kSensorColour, &out); !s.ok()) {
+    return s;
+  }
+  if (Status s = DrawModelOutline(*geometry, estimate_pose, camera, kEstimateColour, &out);
+      !s.ok()) {
+    return s;
+  }
+  DrawMapInset(*geometry, camera, sensor_pose, estimate_pose, &out);
+
+  // Legend, scaled with the photo so it stays legible on 4000-pixel phone images.
+  const double font = std::clamp(out.cols / 1600.0, 0.4, 1.6);
+  const int line = static_cast<int>(std::lround(28 * font / 0.6));
+  char confidence[64];
+  std::snprintf(confidence, sizeof(confidence), "%s, confidence %.2f",
+                LocalizeStatusName(result.status), result.confidence);
+  const std::vector<std::pair<std::string, cv::Scalar>> rows = {
+      {"sensor pose", kSensorColour}, {std::string("estimate: ") + confidence, kEstimateColour}};
+  int width = 0;
+  for (const auto& [label, colour] : rows) {
+    int baseline = 0;
+    width =
+        std::max(width, cv::getTextSize(label, cv::FONT_HERSHEY_SIMPLEX, font, 1, &baseline).width);
+  }
+  const int swatch = line / 2;
+  const cv::Rect box(6, 6, std::min(out.cols - 12, width + swatch + 3 * swatch / 2 + 12),
+                     std::min(out.rows - 12, static_cast<int>(rows.size()) * line + 10));
+  if (box.width > 0 && box.height > 0) {
+    cv::Mat roi = out(box);
+    cv::addWeighted(roi, 0.25, cv::Mat(roi.size(), roi.type(), kWhite), 0.75, 0.0, roi);
+    int y = box.y + 5;
+    for (const auto& [label, colour] : rows) {
+      cv::rectangle(out, {box.x + 6, y + (line - swatch) / 2},
+                    {box.x + 6 + swatch, y + (line + swatch) / 2}, colour, cv::FILLED);
+      Text(&out, label, {box.x + 12 + 3 * swatch / 2, y + line / 2 + swatch / 2}, font);
+      y += line;
+    }
+  }
+  // imwrite throws for an extension it has no writer for, and returns false for a bad path.
+  try {
+    if (!cv::imwrite(path, out)) return InternalError("cannot write --overlay " + path);
+  } catch (const cv::Exception& e) {
+    return InvalidArgumentError("cannot write --overlay " + path + ": " + e.what());
+  }
+  return Status::Ok();
+}
+
+// --- the request, the server's way ------------------------------------------------------------
+
+int Run(const CliOptions& cli) {
+  const Clock::time_point received = Clock::now();
+  const server::ServerOptions server_defaults;
+
+  server::CityMapBackendOptions backend_options;
+  std::string facade_model = cli.facade_model;
+  if (facade_model == "auto") {
+    // As the server's auto (under the working directory), then the source tree's, so the tool
+    // also finds the repository's classifier when run from a build directory.
+    const std::string in_cwd = "models/patch_segmenter.yml.gz";
+    const std::string in_source = std::string(CITYPOSE_SOURCE_DIR) + "/" + in_cwd;
+    facade_model = std::ifstream(in_cwd).good()      ? in_cwd
+                   : std::ifstream(in_source).good() ? in_source
+                                                     : "none";
+  }
+  if (facade_model != "none") backend_options.facade_model = facade_model;
+
+  // The request first: a malformed one is answered without the seconds a big map takes.
+  ApiErrorOr<LoadedRequest> request = LoadRequest(cli);
+  if (!request.ok()) return PrintError(request.error(), cli.pretty);
+  const wire::LocalizeRequestData& data = request->data;
+
+  wire::DecodeOptions decode;
+  decode.max_pixels = server_defaults.max_image_pixels;
+  decode.max_side = server_defaults.max_image_side;
+  if (auto header = wire::CheckImageBudget(request->image_bytes, decode); !header.ok()) {
+    return PrintError(header.error(), cli.pretty);
+  }
+
+  StatusOr<std::unique_ptr<server::CityMapBackend>> backend =
+      server::CityMapBackend::Load(cli.map_path, backend_options);
+  if (!backend.ok()) {
+    const Status& s = backend.status();
+    const std::string what =
+        "--map " + cli.map_path +
+        (backend_options.facade_model.empty() ? "" : ", --facade-model " + facade_model);
+    return PrintError(
+        wire::ApiErrorFromStatus(Status(s.code(), "cannot load " + what + ": " + s.message())),
+        cli.pretty);
+  }
+  if (Status coverage = (*backend)->CheckCoverage(data.sensor.position); !coverage.ok()) {
+    return PrintError(wire::ApiErrorFromStatus(coverage, "NO_MAP_COVERAGE", "sensor"), cli.pretty);
+  }
+  // The server's clock starts when the request arrives; here the map load is not the
+  // request's time, so it starts once the map is ready.
+  const Clock::time_point start = Clock::now();
+  const Clock::time_point deadline =
+      start +
+      std::chrono::milliseconds(data.deadline_ms.value_or(server_defaults.default_deadline_ms));
+
+  wire::ImageHeader header;
+  auto image = wire::DecodeImage(request->image_bytes, decode, &header);
+  const Clock::time_point decoded = Clock::now();
+  if (!image.ok()) return PrintError(image.error(), cli.pretty);
+  auto camera = wire::ResolveIntrinsics(data.intrinsics, header.width, header.height);
+  if (!camera.ok()) return PrintError(camera.error(), cli.pretty);
+
+  LocalizeQuery query;
+  query.image = std::move(image).value();
+  query.camera = *camera;
+  query.sensor = data.sensor;
+  query.mode = data.mode;
+  query.deadline = deadline;
+  StatusOr<LocalizeResult> result = (*backend)->Localize(query);
+  const Clock::time_point finished = Clock::now();
+  if (!result.ok()) {
+    return PrintError(
+        wire::ApiErrorFromStatus(
+            result.status(), ReasonFor(result.status()),
+            result.status().code() == StatusCode::kFailedPrecondition ? "sensor" : ""),
+        cli.pretty);
+  }
+
+  // Before the response is printed: exit 0 must mean everything asked for was done.
+  if (!cli.overlay_path.empty()) {
+    if (Status s = WriteOverlay(cli.overlay_path, **backend, query.image, query.camera, data.sensor,
+                                *result);
+        !s.ok()) {
+      return PrintError(wire::ApiErrorFromStatus(s, "OVERLAY_FAILED"), cli.pretty);
+    }
+  }
+
+  wire::ResponseExtras extras;
+  extras.diagnostics = data.return_diagnostics;
+  extras.image_width = header.width;
+  extras.image_height = header.height;
+  // The server's stage names; "load" is the CLI's own (the map and model, once per run).
+  extras.extra_timings_ms = {{"load", Millis(start - received)},
+                             {"decode", Millis(decoded - start)},
+                             {"estimate", Millis(finished - decoded)},
+                             {"total", Millis(finished - start)}};
+  std::cout << Dump(wire::WriteLocalizeResponse(*result, data.sensor, extras), cli.pretty) << "\n";
+  return 0;
+}
+
+int Main(int argc, char** argv) {
+  CliOptions cli;
+  po::options_description flags(
+      "citypose-localize: the LocalizeResponse JSON (DESIGN.md §3) for one request, without HTTP,\n"
+      "by the code the server runs. Errors print the server's error body and exit 1.\n\n"
+      "usage: citypose-localize --map FILE --request REQ.json [--image IMG] [--overlay OUT.png]\n"
+      "                         [--facade-model none|auto|FILE] [--pretty]\n\nFlags");
+  // clang-format off
+  flags.add_options()
+      ("help,h", "print this help and exit")
+      ("map", po::value(&cli.map_path)->required(),
+       ".osm / .osm.pbf / .geojson or a map pack from citypose-mapbuild (as citypose-server)")
+      ("request", po::value(&cli.request_path)->required(),
+       "LocalizeRequest JSON (with a base64 \"image\", or without when --image is given), or a "
+       "DESIGN.md §4 scene file (its \"request\"; the photo NAME.jpg/.png next to it)")
+      ("image", po::value(&cli.image_path), "the photo (JPEG or PNG), when not in the request")
+      ("overlay", po::value(&cli.overlay_path),
+       "write the photo with the model outline from the sensor pose (red) and from the estimate "
+       "(blue), a legend and a map inset (PNG)")
+      ("facade-model", po::value(&cli.facade_model)->default_value(cli.facade_model),
+       "patch classifier for p(facade), which the translation stage needs: a model file, 'auto' "
+       "(models/patch_segmenter.yml.gz under the working directory, else the source tree's) or "
+       "'none' (the server's default: positions are kept, POSE answers ORIENTATION_ONLY)")
+      ("pretty", po::bool_switch(&cli.pretty), "indent the JSON");
+  // clang-format on
+  po::variables_map vm;
+  try {
+    po::store(po::command_line_parser(argc, argv).options(flags).run(), vm);
+    if (vm.count("help")) {
+      std::cout << flags << "\n";
+      return 0;
+    }
+    po::notify(vm);
+  } catch (const po::error& e) {
+    std::cerr << "citypose-localize: " << e.what() << "\n\n" << flags << "\n";
+    return 2;
+  }
+  return Run(cli);
+}
+
+}  // namespace
+}  // namespace citypose
+
+int main(int argc, char** argv) { return citypose::Main(argc, argv); }
