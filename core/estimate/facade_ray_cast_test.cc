@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include "core/map/tile_test_util.h"
+
 namespace citypose {
 namespace {
 
@@ -10,18 +12,7 @@ constexpr double kLon = 8.69;
 
 Building MakeBuilding(uint32_t index, const std::vector<Eigen::Vector2d>& footprint,
                       double height_m) {
-  const LocalEnuFrame frame(kLat, kLon);
-  Building b;
-  b.index = index;
-  b.origin = BuildingOrigin::kSynthetic;
-  b.height_m = height_m;
-  Ring ring;
-  for (const Eigen::Vector2d& p : footprint) {
-    const Wgs84Point w = frame.Wgs84FromEnu({p.x(), p.y(), 0.0});
-    ring.push_back({w.lat, w.lon});
-  }
-  b.rings.push_back(ring);
-  return b;
+  return testing::MakeEnuBuilding(LocalEnuFrame(kLat, kLon), index, footprint, height_m);
 }
 
 // A 5 m kiosk 10 m north of the camera in front of a 30 m tower whose south wall is diagonal.

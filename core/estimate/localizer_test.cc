@@ -11,6 +11,7 @@
 #include "core/geo/rotation.h"
 #include "core/map/city_map.h"
 #include "core/map/in_memory_tile_source.h"
+#include "core/map/tile_test_util.h"
 
 namespace citypose {
 namespace {
@@ -21,19 +22,7 @@ constexpr double kLon = -73.9890;
 // A building from an ENU footprint (counter-clockwise) about (kLat, kLon).
 Building MakeBuilding(uint32_t index, const std::vector<Eigen::Vector2d>& footprint,
                       double height_m) {
-  const LocalEnuFrame frame(kLat, kLon);
-  Building b;
-  b.index = index;
-  b.source_id = index + 1;
-  b.origin = BuildingOrigin::kSynthetic;
-  b.height_m = height_m;
-  Ring ring;
-  for (const Eigen::Vector2d& p : footprint) {
-    const Wgs84Point w = frame.Wgs84FromEnu({p.x(), p.y(), 0.0});
-    ring.push_back({w.lat, w.lon});
-  }
-  b.rings.push_back(ring);
-  return b;
+  return testing::MakeEnuBuilding(LocalEnuFrame(kLat, kLon), index, footprint, height_m);
 }
 
 // A block 20-40 m north of (kLat, kLon) and a smaller building to the north-east.

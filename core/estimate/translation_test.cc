@@ -23,6 +23,7 @@
 #include "core/geo/rotation.h"
 #include "core/map/city_map.h"
 #include "core/map/in_memory_tile_source.h"
+#include "core/map/tile_test_util.h"
 #include "core/synth/camera_sampler.h"
 #include "core/synth/osm_scene_loader.h"
 #include "core/synth/scene_geometry.h"
@@ -36,19 +37,7 @@ constexpr double kLon = -73.9890;
 
 Building MakeBuilding(uint32_t index, const std::vector<Eigen::Vector2d>& footprint,
                       double height_m) {
-  const LocalEnuFrame frame(kLat, kLon);
-  Building b;
-  b.index = index;
-  b.source_id = index + 1;
-  b.origin = BuildingOrigin::kSynthetic;
-  b.height_m = height_m;
-  Ring ring;
-  for (const Eigen::Vector2d& p : footprint) {
-    const Wgs84Point w = frame.Wgs84FromEnu({p.x(), p.y(), 0.0});
-    ring.push_back({w.lat, w.lon});
-  }
-  b.rings.push_back(ring);
-  return b;
+  return testing::MakeEnuBuilding(LocalEnuFrame(kLat, kLon), index, footprint, height_m);
 }
 
 // An irregular grid of blocks (so no two street views look alike within the search radius),

@@ -1,6 +1,6 @@
 #pragma once
 
-// Synthetic buildings for the tiling / codec / pack / cache tests (header-only, test use only).
+// Synthetic buildings for the map and estimator tests (header-only, test use only).
 // Tests must not depend on the OSM importer, so they make their own footprints.
 
 #include <cmath>
@@ -9,6 +9,9 @@
 #include <random>
 #include <vector>
 
+#include <Eigen/Core>
+
+#include "core/geo/local_frame.h"
 #include "core/map/building.h"
 #include "core/map/tile_id.h"
 
@@ -36,6 +39,21 @@ inline Building MakeBuilding(uint32_t index, std::vector<Ring> rings, double hei
   b.rings = std::move(rings);
   b.height_m = height_m;
   b.height_source = HeightSource::kDefault;
+  return b;
+}
+
+// A building from a footprint in the ENU frame `frame` (metres, counter-clockwise, ground z=0).
+inline Building MakeEnuBuilding(const LocalEnuFrame& frame, uint32_t index,
+                                const std::vector<Eigen::Vector2d>& footprint, double height_m) {
+  Ring ring;
+  for (const Eigen::Vector2d& p : footprint) {
+    const Wgs84Point w = frame.Wgs84FromEnu({p.x(), p.y(), 0.0});
+    ring.push_back({w.lat, w.lon});
+  }
+  Building b = MakeBuilding(index, {ring}, height_m);
+  // The estimator tests' scenes take façade appearance from the id: keep it index + 1 so their
+  // rendered photos stay the ones the tests were validated on.
+  b.source_id = index + 1;
   return b;
 }
 
