@@ -48,6 +48,7 @@
 #include "tools/eval/eval_metrics.h"
 #include "tools/eval/eval_plots.h"
 #include "tools/eval/scene_loader.h"
+#include "tools/command_line.h"
 
 namespace citypose {
 namespace {
@@ -318,16 +319,8 @@ int Run(int argc, char** argv) {
   add("segmenter-model", po::value(&opt.segmenter_model),
       "patch classifier model (default: the repository's models/patch_segmenter.yml.gz)");
   po::variables_map vm;
-  try {
-    po::store(po::parse_command_line(argc, argv, desc), vm);
-    if (vm.count("help")) {
-      std::cout << desc << "\n";
-      return 0;
-    }
-    po::notify(vm);
-  } catch (const std::exception& e) {
-    std::cerr << "citypose-eval: " << e.what() << "\n" << desc << "\n";
-    return 2;
+  if (auto exit_code = citypose::tools::ParseCommandLine("citypose-eval", argc, argv, desc, &vm)) {
+    return *exit_code;
   }
   std::string error;
   if (!opt.IsValid(&error)) {

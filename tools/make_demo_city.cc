@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "core/geo/local_frame.h"
+#include "tools/command_line.h"
 
 namespace po = boost::program_options;
 
@@ -313,16 +314,8 @@ int main(int argc, char** argv) {
       "street grid rotation, degrees counter-clockwise from east")(
       "seed", po::value(&options.seed)->default_value(options.seed), "random seed");
   po::variables_map vm;
-  try {
-    po::store(po::parse_command_line(argc, argv, desc), vm);
-    if (vm.count("help")) {
-      std::cout << desc << "\n";
-      return 0;
-    }
-    po::notify(vm);
-  } catch (const po::error& e) {
-    std::cerr << "citypose-make-demo-city: " << e.what() << "\n" << desc << "\n";
-    return 2;
+  if (auto exit_code = citypose::tools::ParseCommandLine("citypose-make-demo-city", argc, argv, desc, &vm)) {
+    return *exit_code;
   }
   if (options.blocks_x < 1 || options.blocks_y < 1 || options.blocks_x > 200 ||
       options.blocks_y > 200 || !citypose::IsValidLatLon(options.origin_lat, options.origin_lon) ||

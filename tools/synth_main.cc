@@ -30,6 +30,7 @@
 #include "core/synth/scene_geometry.h"
 #include "core/synth/scene_renderer.h"
 #include "core/synth/texture_library.h"
+#include "tools/command_line.h"
 
 namespace po = boost::program_options;
 using nlohmann::json;
@@ -179,16 +180,8 @@ int Run(int argc, char** argv) {
                           Fmt(camera_options.portrait_probability)),
       "share of portrait images");
   po::variables_map vm;
-  try {
-    po::store(po::parse_command_line(argc, argv, desc), vm);
-    if (vm.count("help")) {
-      std::cout << desc << "\n";
-      return 0;
-    }
-    po::notify(vm);
-  } catch (const std::exception& e) {
-    std::cerr << "citypose-synth: " << e.what() << "\n" << desc << "\n";
-    return 2;
+  if (auto exit_code = citypose::tools::ParseCommandLine("citypose-synth", argc, argv, desc, &vm)) {
+    return *exit_code;
   }
   if (count < 0) {
     std::cerr << "citypose-synth: --count must be >= 0\n";

@@ -13,6 +13,7 @@
 
 #include "core/vision/patch_classifier_segmenter.h"
 #include "core/vision/segmentation_data.h"
+#include "tools/command_line.h"
 
 namespace po = boost::program_options;
 
@@ -40,16 +41,8 @@ int main(int argc, char** argv) {
                                      "working resolution (longer side, pixels)")(
       "limit", po::value(&limit)->default_value(0), "use only the first N train photos (0 = all)");
   po::variables_map vm;
-  try {
-    po::store(po::parse_command_line(argc, argv, desc), vm);
-    if (vm.count("help") != 0) {
-      std::cout << desc << "\n";
-      return 0;
-    }
-    po::notify(vm);
-  } catch (const po::error& e) {
-    std::cerr << "citypose-train-seg: " << e.what() << "\n" << desc << "\n";
-    return 2;
+  if (auto exit_code = citypose::tools::ParseCommandLine("citypose-train-seg", argc, argv, desc, &vm)) {
+    return *exit_code;
   }
   std::string error;
   if (!options.IsValid(&error)) {
