@@ -10,33 +10,17 @@
 
 #include "core/map/osm_import.h"
 #include "proto/map_file.h"
+#include "core/base/temp_dir.h"
 
 namespace citypose {
 namespace {
 
 namespace fs = std::filesystem;
 
-class TempDir {
+// A per-test scratch directory, removed afterwards.
+class TempDir : public testing::TempDir {
  public:
-  TempDir() {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    path_ = fs::temp_directory_path() / ("citypose_geojson_" + std::string(info->name()) + "_" +
-                                         std::to_string(reinterpret_cast<uintptr_t>(this)));
-    fs::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  std::string Write(const std::string& name, const std::string& content) const {
-    const std::string p = (path_ / name).string();
-    std::ofstream(p, std::ios::binary) << content;
-    return p;
-  }
-  std::string Path(const std::string& name) const { return (path_ / name).string(); }
-
- private:
-  fs::path path_;
+  TempDir() : testing::TempDir("citypose_geojson") {}
 };
 
 // "[lon, lat]" of a point given in metres about a Berlin origin.

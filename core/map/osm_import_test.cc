@@ -1,4 +1,5 @@
 #include "core/map/osm_import.h"
+#include "core/base/temp_dir.h"
 
 #include <gtest/gtest.h>
 #include <zlib.h>
@@ -23,27 +24,9 @@ std::string SharedOsm(const std::string& name) {
 }
 
 // A per-test scratch directory, removed afterwards.
-class TempDir {
+class TempDir : public testing::TempDir {
  public:
-  TempDir() {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    path_ = fs::temp_directory_path() / ("citypose_osm_import_" + std::string(info->name()) + "_" +
-                                         std::to_string(reinterpret_cast<uintptr_t>(this)));
-    fs::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  std::string Write(const std::string& name, const std::string& content) const {
-    const std::string p = (path_ / name).string();
-    std::ofstream(p, std::ios::binary) << content;
-    return p;
-  }
-  std::string Path(const std::string& name) const { return (path_ / name).string(); }
-
- private:
-  fs::path path_;
+  TempDir() : testing::TempDir("citypose_osm_import") {}
 };
 
 // Builds a small sorted OSM XML file with coordinates given in metres about Heidelberg.

@@ -360,6 +360,25 @@ struct PixelBox {
   bool empty() const { return x1 < x0 || y1 < y0; }
 };
 
+// Pixel box (one pixel of margin, clamped to the image) of camera-frame points all in front.
+PixelBox PixelBoxOf(const std::vector<Vec3>& points_in_cam, const PinholeCamera& cam) {
+  double umin = 1e18, umax = -1e18, vmin = 1e18, vmax = -1e18;
+  for (const Vec3& p : points_in_cam) {
+    const double u = cam.fx * p.x() / p.z() + cam.cx;
+    const double v = cam.fy * p.y() / p.z() + cam.cy;
+    umin = std::min(umin, u);
+    umax = std::max(umax, u);
+    vmin = std::min(vmin, v);
+    vmax = std::max(vmax, v);
+  }
+  PixelBox box;
+  box.x0 = static_cast<int>(std::max(0.0, std::floor(umin) - 1));
+  box.x1 = static_cast<int>(std::min(cam.width - 1.0, std::ceil(umax) + 1));
+  box.y0 = static_cast<int>(std::max(0.0, std::floor(vmin) - 1));
+  box.y1 = static_cast<int>(std::min(cam.height - 1.0, std::ceil(vmax) + 1));
+  return box;
+}
+
 // Clips a polygon (camera coordinates) to z >= near and returns the bounding box of its
 // projection, grown by a pixel so every pixel centre whose ray meets the polygon is inside.
 PixelBox ProjectedBox(const std::vector<Vec3>& poly, const PinholeCamera& cam, double near) {
@@ -373,20 +392,7 @@ PixelBox ProjectedBox(const std::vector<Vec3>& poly, const PinholeCamera& cam, d
   }
   PixelBox box;
   if (clipped.empty()) return box;
-  double umin = 1e18, umax = -1e18, vmin = 1e18, vmax = -1e18;
-  for (const Vec3& p : clipped) {
-    const double u = cam.fx * p.x() / p.z() + cam.cx;
-    const double v = cam.fy * p.y() / p.z() + cam.cy;
-    umin = std::min(umin, u);
-    umax = std::max(umax, u);
-    vmin = std::min(vmin, v);
-    vmax = std::max(vmax, v);
-  }
-  box.x0 = static_cast<int>(std::max(0.0, std::floor(umin) - 1));
-  box.x1 = static_cast<int>(std::min(cam.width - 1.0, std::ceil(umax) + 1));
-  box.y0 = static_cast<int>(std::max(0.0, std::floor(vmin) - 1));
-  box.y1 = static_cast<int>(std::min(cam.height - 1.0, std::ceil(vmax) + 1));
-  return box;
+  return PixelBoxOf(clipped, cam);
 }
 
 // Box of an axis-aligned world box; the whole image when any corner is behind the camera
@@ -409,20 +415,7 @@ PixelBox ProjectedAabb(const Vec3& lo, const Vec3& hi, const CameraPose& pose,
   PixelBox box;
   if (!any_front) return box;
   if (behind) return PixelBox{0, 0, cam.width - 1, cam.height - 1};
-  double umin = 1e18, umax = -1e18, vmin = 1e18, vmax = -1e18;
-  for (const Vec3& p : pts) {
-    const double u = cam.fx * p.x() / p.z() + cam.cx;
-    const double v = cam.fy * p.y() / p.z() + cam.cy;
-    umin = std::min(umin, u);
-    umax = std::max(umax, u);
-    vmin = std::min(vmin, v);
-    vmax = std::max(vmax, v);
-  }
-  box.x0 = static_cast<int>(std::max(0.0, std::floor(umin) - 1));
-  box.x1 = static_cast<int>(std::min(cam.width - 1.0, std::ceil(umax) + 1));
-  box.y0 = static_cast<int>(std::max(0.0, std::floor(vmin) - 1));
-  box.y1 = static_cast<int>(std::min(cam.height - 1.0, std::ceil(vmax) + 1));
-  return box;
+  return PixelBoxOf(pts, cam);
 }
 
 // Ray (c + t d) against the box [lo, hi] in a frame where the box is axis aligned. Returns the
