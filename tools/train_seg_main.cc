@@ -1,7 +1,8 @@
-// citypose-train-seg --data DIR --out MODEL [--seed S]: grows the patch-classifier segmenter's
-// forest on the LabelMeFacade train split (DIR/train.txt only: val.txt is for scoring) and writes
-// the model file citypose loads at start-up (models/patch_segmenter.yml.gz in the repository).
-// Deterministic for a given seed, data and OpenCV build.
+// citypose-train-seg --data DIR --out MODEL [--scenes SCENES ...] [--seed S]: grows the
+// patch-classifier segmenter's forest on the LabelMeFacade train split (DIR/train.txt only:
+// val.txt is for scoring), plus any rendered scene directories (citypose-synth output, exact
+// labels), and writes the model file citypose loads at start-up (models/patch_segmenter.yml.gz
+// in the repository). Deterministic for a given seed, data and OpenCV build.
 
 #include <unistd.h>
 
@@ -10,6 +11,7 @@
 #include <iostream>
 #include <opencv2/core/utility.hpp>
 #include <string>
+#include <vector>
 
 #include "core/vision/patch_classifier_segmenter.h"
 #include "core/vision/segmentation_data.h"
@@ -22,6 +24,8 @@ int main(int argc, char** argv) {
   std::string data_dir, out;
   PatchTrainingOptions options;
   int limit = 0;
+  int scene_limit = 0;
+  std::vector<std::string> scene_dirs;
   po::options_description desc("citypose-train-seg: train the patch segmenter on LabelMeFacade");
   desc.add_options()("help,h", "this help")(
       "data", po::value(&data_dir)->required(),
@@ -39,7 +43,11 @@ int main(int argc, char** argv) {
                                      po::value(&options.features.working_long_side)
                                          ->default_value(options.features.working_long_side),
                                      "working resolution (longer side, pixels)")(
-      "limit", po::value(&limit)->default_value(0), "use only the first N train photos (0 = all)");
+      "limit", po::value(&limit)->default_value(0), "use only the first N train photos (0 = all)")(
+      "scenes", po::value(&scene_dirs)->composing(),
+      "also train on the labelled scenes of this citypose-synth directory (repeatable); use maps "
+      "and seeds the evaluations do not")("scene-limit", po::value(&scene_limit)->default_value(0),
+                                          "use only the first N scenes of each directory (0 = all)");
   po::variables_map vm;
   if (auto exit_code = citypose::tools::ParseCommandLine("citypose-train-seg", argc, argv, desc, &vm)) {
     return *exit_code;
@@ -57,6 +65,24 @@ int main(int argc, char** argv) {
     return 1;
   }
   if (limit > 0 && static_cast<size_t>(limit) < stems->size()) stems->resize(limit);
+  std::vector<LabelledPhotoRef> photos;
+  for (const std::string& stem : *stems) {
+    photos.push_back({LabelledPhotoRef::Layout::kLabelMeFacade, data_dir, stem});
+  }
+  for (const std::string& dir : scene_dirs) {
+    StatusOr<std::vector<std::string>> scenes = ListLabelledScenes(dir);
+    if (!scenes.ok()) {
+      std::cerr << "citypose-train-seg: " << scenes.status().ToString() << "\n";
+      return 1;
+    }
+    if (scene_limit > 0 && static_cast<size_t>(scene_limit) < scenes->size()) {
+      scenes->resize(scene_limit);
+    }
+    for (const std::string& stem : *scenes) {
+      photos.push_back({LabelledPhotoRef::Layout::kScene, dir, stem});
+    }
+    std::cerr << "plus " << scenes->size() << " rendered scenes of " << dir << "\n";
+  }
   const bool tty = isatty(STDERR_FILENO) != 0;
   int last = -1;
   std::string last_phase;
@@ -73,7 +99,7 @@ int main(int argc, char** argv) {
   };
   std::cerr << "training on " << stems->size() << " photos of " << data_dir << "/train.txt\n";
   StatusOr<PatchTrainingReport> report =
-      TrainPatchClassifier(data_dir, *stems, options, out, progress);
+      TrainPatchClassifier(photos, options, out, progress);
   if (!report.ok()) {
     std::cerr << "citypose-train-seg: " << report.status().ToString() << "\n";
     return 1;

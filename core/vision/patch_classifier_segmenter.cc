@@ -477,9 +477,8 @@ StatusOr<PatchFeatures> ExtractPatchFeatures(const cv::Mat& image,
 }
 
 StatusOr<PatchTrainingReport> TrainPatchClassifier(
-    const std::string& data_dir, const std::vector<std::string>& stems,
-    const PatchTrainingOptions& options, const std::string& out_path,
-    const std::function<void(const char*, double)>& progress) {
+    const std::vector<LabelledPhotoRef>& stems, const PatchTrainingOptions& options,
+    const std::string& out_path, const std::function<void(const char*, double)>& progress) {
   std::string error;
   if (!options.IsValid(&error)) return InvalidArgumentError(error);
   if (stems.size() < 2) return InvalidArgumentError("training needs at least two photos");
@@ -510,7 +509,7 @@ StatusOr<PatchTrainingReport> TrainPatchClassifier(
   CellSet cells;
   cells.values.reserve(stems.size() * options.cells_per_photo * 2 * kFeatureCount);
   for (size_t i = 0; i < stems.size(); ++i) {
-    StatusOr<LabelledPhoto> photo = ReadLabelMeFacadePhoto(data_dir, stems[i]);
+    StatusOr<LabelledPhoto> photo = ReadLabelledPhoto(stems[i]);
     if (!photo.ok()) return photo.status();
     for (int flip = 0; flip < 2; ++flip) {
       // Mirrored photos are as real as the originals (streets have no handedness): twice the

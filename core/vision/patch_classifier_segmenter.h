@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "core/base/status.h"
+#include "core/vision/segmentation_data.h"
 #include "core/vision/segmenter.h"
 
 namespace citypose {
@@ -83,12 +84,11 @@ struct PatchTrainingReport {
   double seconds = 0.0;
 };
 
-// Trains from LabelMeFacade-layout data (see segmentation_data.h) on the listed stems only and
-// writes the model to `out_path`. `progress` (may be empty) gets a phase name and [0, 1].
+// Trains on exactly the listed photos (LabelMeFacade or rendered scenes, segmentation_data.h)
+// and writes the model to `out_path`. `progress` (may be empty) gets a phase name and [0, 1].
 StatusOr<PatchTrainingReport> TrainPatchClassifier(
-    const std::string& data_dir, const std::vector<std::string>& stems,
-    const PatchTrainingOptions& options, const std::string& out_path,
-    const std::function<void(const char*, double)>& progress);
+    const std::vector<LabelledPhotoRef>& photos, const PatchTrainingOptions& options,
+    const std::string& out_path, const std::function<void(const char*, double)>& progress);
 
 struct PatchClassifierOptions {
   std::string model_path;  // required: e.g. <repo>/models/patch_segmenter.yml.gz

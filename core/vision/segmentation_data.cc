@@ -1,5 +1,6 @@
 #include "core/vision/segmentation_data.h"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -77,6 +78,57 @@ StatusOr<LabelledPhoto> ReadLabelMeFacadePhoto(const std::string& dir, const std
     }
   }
   return photo;
+}
+
+StatusOr<LabelledPhoto> ReadScenePhoto(const std::string& dir, const std::string& stem) {
+  std::string image_path = dir + "/" + stem + ".jpg";
+  if (!std::filesystem::exists(image_path)) image_path = dir + "/" + stem + ".png";
+  const std::string label_path = dir + "/" + stem + "_label.png";
+  if (!std::filesystem::exists(image_path)) return NotFoundError("no photo " + dir + "/" + stem);
+  if (!std::filesystem::exists(label_path)) return NotFoundError("no label image " + label_path);
+  LabelledPhoto photo;
+  try {
+    photo.bgr = cv::imread(image_path, cv::IMREAD_COLOR);
+    photo.labels = cv::imread(label_path, cv::IMREAD_UNCHANGED);
+  } catch (const cv::Exception& e) {
+    return DataLossError("cannot decode " + stem + ": " + e.what());
+  }
+  if (photo.bgr.empty()) return DataLossError("cannot decode photo " + image_path);
+  if (photo.labels.empty() || photo.labels.type() != CV_8UC1) {
+    return DataLossError("label image " + label_path + " is not an 8-bit single-channel PNG");
+  }
+  if (photo.labels.size() != photo.bgr.size()) {
+    return DataLossError("label image " + label_path + " differs in size from its photo");
+  }
+  double max_id = 0.0;
+  cv::minMaxLoc(photo.labels, nullptr, &max_id);
+  if (max_id >= kNumSegLabelIds) {
+    return DataLossError("label image " + label_path + " has id " +
+                         std::to_string(static_cast<int>(max_id)) + " (ids are 0..6)");
+  }
+  return photo;
+}
+
+StatusOr<std::vector<std::string>> ListLabelledScenes(const std::string& dir) {
+  std::error_code ec;
+  if (!std::filesystem::is_directory(dir, ec)) return NotFoundError("no scene directory " + dir);
+  std::vector<std::string> stems;
+  for (const auto& entry : std::filesystem::directory_iterator(dir, ec)) {
+    if (entry.path().extension() != ".json") continue;
+    const std::string stem = entry.path().stem().string();
+    if (std::filesystem::exists(std::filesystem::path(dir) / (stem + "_label.png"))) {
+      stems.push_back(stem);
+    }
+  }
+  if (ec) return NotFoundError("cannot list " + dir + ": " + ec.message());
+  if (stems.empty()) return InvalidArgumentError("no labelled scene (NAME.json + NAME_label.png) in " + dir);
+  std::sort(stems.begin(), stems.end());
+  return stems;
+}
+
+StatusOr<LabelledPhoto> ReadLabelledPhoto(const LabelledPhotoRef& ref) {
+  return ref.layout == LabelledPhotoRef::Layout::kScene ? ReadScenePhoto(ref.dir, ref.stem)
+                                                        : ReadLabelMeFacadePhoto(ref.dir, ref.stem);
 }
 
 void SegmentationConfusion::Add(const cv::Mat& truth, const cv::Mat& predicted) {

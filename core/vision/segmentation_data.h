@@ -32,6 +32,25 @@ struct LabelledPhoto {
 // DataLoss (the README says none occur, so one means a damaged or foreign file).
 StatusOr<LabelledPhoto> ReadLabelMeFacadePhoto(const std::string& dir, const std::string& stem);
 
+// Reads a rendered scene (DESIGN.md §4): DIR/<stem>.jpg (or .png) and DIR/<stem>_label.png, whose
+// uint8 values are already our ids. NotFound for a missing file; DataLoss for an undecodable
+// one, a size mismatch or an id above 6.
+StatusOr<LabelledPhoto> ReadScenePhoto(const std::string& dir, const std::string& stem);
+
+// Stems of DIR's scenes that have a label image (<stem>.json beside <stem>_label.png), sorted.
+// NotFound when DIR is missing; InvalidArgument when it holds no labelled scene.
+StatusOr<std::vector<std::string>> ListLabelledScenes(const std::string& dir);
+
+// One training or scoring photo: where it is and in which layout.
+struct LabelledPhotoRef {
+  enum class Layout { kLabelMeFacade, kScene };
+  Layout layout = Layout::kLabelMeFacade;
+  std::string dir;
+  std::string stem;
+};
+
+StatusOr<LabelledPhoto> ReadLabelledPhoto(const LabelledPhotoRef& ref);
+
 // Pixel counts truth x prediction over label ids 0..6.
 class SegmentationConfusion {
  public:

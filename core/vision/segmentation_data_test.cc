@@ -1,0 +1,110 @@
+#include "core/vision/segmentation_data.h"
+
+#include <gtest/gtest.h>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "core/base/temp_dir.h"
+#include "core/vision/patch_classifier_segmenter.h"
+
+namespace citypose {
+namespace {
+
+using citypose::testing::TempDir;
+
+// A scene as citypose-synth writes it: sky (blue, noisy) above a façade (grey-brown with dark
+// window-like squares), the boundary at `horizon` rows.
+void WriteScene(const TempDir& dir, const std::string& stem, int horizon, uint64_t seed) {
+  cv::Mat bgr(96, 128, CV_8UC3), labels(96, 128, CV_8U);
+  cv::RNG rng(seed);
+  for (int y = 0; y < bgr.rows; ++y) {
+    for (int x = 0; x < bgr.cols; ++x) {
+      const int n = rng.uniform(-12, 12);
+      const bool sky = y < horizon;
+      const bool window = !sky && (x / 8) % 3 == 1 && (y / 8) % 3 == 1;
+      bgr.at<cv::Vec3b>(y, x) = sky      ? cv::Vec3b(cv::saturate_cast<uint8_t>(220 + n), 170, 120)
+                                : window ? cv::Vec3b(40, 40, cv::saturate_cast<uint8_t>(45 + n))
+                                         : cv::Vec3b(90, cv::saturate_cast<uint8_t>(110 + n), 140);
+      labels.at<uint8_t>(y, x) = sky ? 2 : (window ? 6 : 1);
+    }
+  }
+  std::ofstream(dir.Path(stem + ".json")) << "{}";
+  ASSERT_TRUE(cv::imwrite(dir.Path(stem + ".png"), bgr));
+  ASSERT_TRUE(cv::imwrite(dir.Path(stem + "_label.png"), labels));
+}
+
+TEST(SegmentationDataTest, ReadsScenesInDesignLayout) {
+  TempDir dir("seg_scenes");
+  WriteScene(dir, "scene_0001", 40, 1);
+  WriteScene(dir, "scene_0000", 30, 2);
+  // A scene without a label image is not a training photo.
+  std::ofstream(dir.Path("scene_0002.json")) << "{}";
+  StatusOr<std::vector<std::string>> stems = ListLabelledScenes(dir.Path(""));
+  ASSERT_TRUE(stems.ok()) << stems.status().ToString();
+  EXPECT_EQ(*stems, (std::vector<std::string>{"scene_0000", "scene_0001"}));
+
+  StatusOr<LabelledPhoto> photo =
+      ReadLabelledPhoto({LabelledPhotoRef::Layout::kScene, dir.Path(""), "scene_0000"});
+  ASSERT_TRUE(photo.ok()) << photo.status().ToString();
+  EXPECT_EQ(photo->bgr.size(), cv::Size(128, 96));
+  EXPECT_EQ(photo->labels.at<uint8_t>(10, 10), 2);
+  EXPECT_EQ(photo->labels.at<uint8_t>(90, 0), 1);
+}
+
+TEST(SegmentationDataTest, BadScenesAreClearErrors) {
+  TempDir dir("seg_bad_scenes");
+  EXPECT_EQ(ListLabelledScenes(dir.Path("absent")).status().code(), StatusCode::kNotFound);
+  EXPECT_EQ(ListLabelledScenes(dir.Path("")).status().code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(ReadScenePhoto(dir.Path(""), "none").status().code(), StatusCode::kNotFound);
+
+  WriteScene(dir, "ids", 40, 3);
+  cv::Mat labels(96, 128, CV_8U, cv::Scalar(7));  // 7 is not an id of DESIGN.md §4
+  ASSERT_TRUE(cv::imwrite(dir.Path("ids_label.png"), labels));
+  EXPECT_EQ(ReadScenePhoto(dir.Path(""), "ids").status().code(), StatusCode::kDataLoss);
+
+  WriteScene(dir, "size", 40, 4);
+  ASSERT_TRUE(cv::imwrite(dir.Path("size_label.png"), cv::Mat(10, 10, CV_8U, cv::Scalar(1))));
+  EXPECT_EQ(ReadScenePhoto(dir.Path(""), "size").status().code(), StatusCode::kDataLoss);
+
+  WriteScene(dir, "junk", 40, 5);
+  dir.Write("junk_label.png", "not a png");
+  EXPECT_EQ(ReadScenePhoto(dir.Path(""), "junk").status().code(), StatusCode::kDataLoss);
+}
+
+// The training path end to end on rendered-scene inputs: a small forest learns sky above façade
+// and the written model serves it.
+TEST(SegmentationDataTest, PatchClassifierTrainsOnScenes) {
+  TempDir dir("seg_train_scenes");
+  std::vector<LabelledPhotoRef> photos;
+  for (int i = 0; i < 6; ++i) {
+    const std::string stem = "scene_" + std::to_string(i);
+    WriteScene(dir, stem, 24 + 8 * i, 10 + i);
+    photos.push_back({LabelledPhotoRef::Layout::kScene, dir.Path(""), stem});
+  }
+  PatchTrainingOptions options;
+  options.num_trees = 4;
+  options.max_depth = 6;
+  options.cells_per_photo = 120;
+  options.features.working_long_side = 128;
+  const std::string model = dir.Path("model.yml.gz");
+  StatusOr<PatchTrainingReport> report = TrainPatchClassifier(photos, options, model, nullptr);
+  ASSERT_TRUE(report.ok()) << report.status().ToString();
+  EXPECT_EQ(report->photos, 6);
+
+  PatchClassifierOptions serve;
+  serve.model_path = model;
+  auto segmenter = PatchClassifierSegmenter::Create(serve);
+  ASSERT_TRUE(segmenter.ok()) << segmenter.status().ToString();
+  StatusOr<LabelledPhoto> probe = ReadScenePhoto(dir.Path(""), "scene_2");  // horizon at row 40
+  ASSERT_TRUE(probe.ok());
+  auto seg = (*segmenter)->Segment(probe->bgr);
+  ASSERT_TRUE(seg.ok()) << seg.status().ToString();
+  const cv::Mat sky = seg->ProbabilityAt(SegClass::kSky, probe->bgr.size());
+  const cv::Mat facade = seg->ProbabilityAt(SegClass::kFacade, probe->bgr.size());
+  EXPECT_GT(sky.at<float>(10, 64), 0.5f);
+  EXPECT_GT(facade.at<float>(80, 64), 0.5f);
+}
+
+}  // namespace
+}  // namespace citypose
