@@ -98,6 +98,7 @@ int main(int argc, char** argv) {
   std::string enet_model =
       std::string(CITYPOSE_SOURCE_DIR) + "/../shared/data/models/enet-cityscapes/enet-model.net";
   std::string backends = "patch,enet";
+  std::string scenes_dir;
   int limit = 0, enet_limit = 0, timing_runs = 20;
   double smoothing = PatchClassifierOptions{}.smoothing_sigma_cells;
   int refine = PatchClassifierOptions{}.edge_refinement_factor;
@@ -114,7 +115,10 @@ int main(int argc, char** argv) {
       "smoothing", po::value(&smoothing), "patch segmenter smoothing sigma (cells; <0: model's)")(
       "refine", po::value(&refine), "patch segmenter edge refinement factor (0 = off)")(
       "refine-eps", po::value(&refine_eps), "patch segmenter guided filter eps")(
-      "timing-runs", po::value(&timing_runs), "timed runs per backend at 1024x768");
+      "timing-runs", po::value(&timing_runs), "timed runs per backend at 1024x768")(
+      "scenes", po::value(&scenes_dir),
+      "score on the labelled scenes of this citypose-synth directory instead of LabelMeFacade val "
+      "(the classifier on the renderer's domain)");
   po::variables_map vm;
   try {
     po::store(po::parse_command_line(argc, argv, desc), vm);
@@ -130,7 +134,13 @@ int main(int argc, char** argv) {
   // One core, as the timing goal says; also keeps this benchmark off the other engineers' CPUs.
   cv::setNumThreads(1);
 
-  StatusOr<std::vector<std::string>> stems = ReadSegmentationSplit(data_dir, "val.txt");
+  StatusOr<std::vector<std::string>> stems = scenes_dir.empty()
+                                                  ? ReadSegmentationSplit(data_dir, "val.txt")
+                                                  : ListLabelledScenes(scenes_dir);
+  const LabelledPhotoRef::Layout layout = scenes_dir.empty()
+                                              ? LabelledPhotoRef::Layout::kLabelMeFacade
+                                              : LabelledPhotoRef::Layout::kScene;
+  if (!scenes_dir.empty()) data_dir = scenes_dir;
   if (!stems.ok()) {
     std::cerr << "citypose-eval-seg: " << stems.status().ToString() << "\n";
     return 1;
@@ -174,7 +184,7 @@ int main(int argc, char** argv) {
   std::vector<Evaluation> evals(segmenters.size());
   cv::Mat timing_photo;
   for (size_t i = 0; i < stems->size(); ++i) {
-    StatusOr<LabelledPhoto> photo = ReadLabelMeFacadePhoto(data_dir, (*stems)[i]);
+    StatusOr<LabelledPhoto> photo = ReadLabelledPhoto({layout, data_dir, (*stems)[i]});
     if (!photo.ok()) {
       std::cerr << "citypose-eval-seg: " << photo.status().ToString() << "\n";
       return 1;
@@ -219,7 +229,8 @@ int main(int argc, char** argv) {
     }
   }
 
-  std::printf("LabelMeFacade val split (%s), OpenCV threads: 1\n", data_dir.c_str());
+  std::printf("%s (%s), OpenCV threads: 1\n",
+              scenes_dir.empty() ? "LabelMeFacade val split" : "rendered scenes", data_dir.c_str());
   std::printf(
       "IoU per class (window merged into facade except in 'window'); acc = pixel accuracy\n\n");
   std::printf("%-8s %6s %6s %6s %6s %6s %6s %6s %6s %7s %8s %8s %8s %8s %8s\n", "backend", "photos",

@@ -15,6 +15,7 @@
 #include <ctime>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -68,6 +69,55 @@ void ErrorRow(const char* label, const std::vector<double>& e) {
               share(4), Quantile(e, 0.5));
 }
 
+// Fits TranslationConfidenceCalibration to the true-rotation runs by log loss against "the most
+// likely position is within 2 m", on a grid (four numbers; the likelihood is not convex in the
+// centres), prints it and what it does at the 0.5 threshold.
+void FitConfidence(const std::vector<Row>& rows) {
+  if (rows.size() < 10) {
+    std::printf("\n--fit-confidence: %zu scenes are too few to fit\n", rows.size());
+    return;
+  }
+  const auto grid = [](double lo, double hi, int n) {
+    std::vector<double> v;
+    for (int i = 0; i < n; ++i) v.push_back(lo * std::pow(hi / lo, i / (n - 1.0)));
+    return v;
+  };
+  TranslationConfidenceCalibration best;
+  double best_loss = std::numeric_limits<double>::infinity();
+  for (double mc : grid(0.2, 40.0, 24)) {
+    for (double ms : grid(0.1, 20.0, 16)) {
+      for (double dc : grid(1.0, 80.0, 24)) {
+        for (double ds : grid(0.25, 20.0, 16)) {
+          TranslationConfidenceCalibration c{mc, ms, dc, ds};
+          double loss = 0.0;
+          for (const Row& r : rows) {
+            const double p = std::clamp(c.Confidence(r.margin, r.deficit), 1e-4, 1.0 - 1e-4);
+            loss -= r.truth_rot_m < 2.0 ? std::log(p) : std::log(1.0 - p);
+          }
+          if (loss < best_loss) {
+            best_loss = loss;
+            best = c;
+          }
+        }
+      }
+    }
+  }
+  int localized = 0, good = 0, worse = 0;
+  for (const Row& r : rows) {
+    if (best.Confidence(r.margin, r.deficit) < 0.5) continue;
+    ++localized;
+    good += r.truth_rot_m < 2.0;
+    worse += r.truth_rot_m > r.sensor_m;
+  }
+  std::printf(
+      "\nfitted confidence (log loss %.3f per scene, target: most likely position < 2 m):\n"
+      "  margin_center %.3f  margin_scale %.3f  deficit_center %.3f  deficit_scale %.3f\n"
+      "  at confidence >= 0.5: %d of %zu localized, %d of them within 2 m, %d worse than the "
+      "sensor\n",
+      best_loss / rows.size(), best.margin_center, best.margin_scale, best.deficit_center,
+      best.deficit_scale, localized, rows.size(), good, worse);
+}
+
 // Thread CPU time: wall time on a shared, loaded machine measures the neighbours' compiles.
 double ThreadCpuMs() {
   timespec ts{};
@@ -78,7 +128,7 @@ double ThreadCpuMs() {
 int Run(int argc, char** argv) {
   std::string map_path, scenes, segmenter_model;
   int count = 1000;
-  for (int i = 1; i + 1 < argc; i += 2) {
+  for (int i = 1; i + 1 < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--map")
       map_path = argv[i + 1];
@@ -89,8 +139,14 @@ int Run(int argc, char** argv) {
     else if (a == "--segmenter")
       segmenter_model = argv[i + 1];
   }
+  // --fit-confidence: also fit TranslationConfidenceCalibration on these scenes (flag, no value).
+  bool fit_confidence = false;
+  for (int i = 1; i < argc; ++i) fit_confidence |= std::string(argv[i]) == "--fit-confidence";
   if (map_path.empty() || scenes.empty()) {
-    std::fprintf(stderr, "usage: %s --map FILE.osm.pbf --scenes DIR [--count N]\n", argv[0]);
+    std::fprintf(stderr,
+                 "usage: %s --map FILE.osm.pbf --scenes DIR [--count N] [--segmenter MODEL] "
+                 "[--fit-confidence]\n",
+                 argv[0]);
     return 2;
   }
   // --segmenter MODEL: p(façade) from the patch segmenter instead of the label image.
@@ -171,6 +227,9 @@ int Run(int argc, char** argv) {
     row.sensor_m = GeodesicDistanceM(query.sensor.position, truth_ll);
     row.sensor_rot_deg = RotationAngleBetweenDeg(query.sensor.world_from_cam, truth_r);
     LocalizerOptions options;
+    // The real wiring (provider and that segmenter's confidence calibration); the true-rotation
+    // run below uses the same translation options.
+    if (segmenter != nullptr) UseSegmenter(segmenter, &options);
     StatusOr<LocalMap> local =
         city->QueryNeighbourhood(query.sensor.position, options.translation.map_radius_m);
     if (!local.ok()) continue;
@@ -208,10 +267,7 @@ int Run(int argc, char** argv) {
     row.truth_rot_conf = est->confidence;
     row.truth_rot_localized = est->localized;
 
-    if (segmenter != nullptr) {
-      // The real wiring: the segmenter runs inside Localize (and is timed there).
-      options.facade_probability = MakeSegmenterProbabilityProvider(segmenter);
-    } else {
+    if (segmenter == nullptr) {
       options.facade_probability = [&prob](const cv::Mat&) -> StatusOr<FacadeProbabilityMap> {
         return prob;
       };
@@ -284,6 +340,7 @@ int Run(int argc, char** argv) {
     }
     std::printf("| [%.2f, %.2f) | %d | %d | %d |\n", lo, std::min(hi, 1.0), n, n1, n2);
   }
+  if (fit_confidence) FitConfidence(rows);
   std::printf("\n| stage | median ms | p95 ms |\n|---|---|---|\n");
   for (const auto& [stage, v] : stage_ms) {
     std::printf("| %s | %.1f | %.1f |\n", stage.c_str(), Quantile(v, 0.5), Quantile(v, 0.95));

@@ -31,8 +31,8 @@ StatusOr<std::unique_ptr<CityMapBackend>> CityMapBackend::FromSource(
         PatchClassifierSegmenter::Create(classifier);
     if (!segmenter.ok()) return segmenter.status();
     // One segmenter (thread-safe, immutable after Create) serves every worker.
-    options.localizer.facade_probability = MakeSegmenterProbabilityProvider(
-        std::shared_ptr<const Segmenter>(std::move(segmenter).value()));
+    UseSegmenter(std::shared_ptr<const Segmenter>(std::move(segmenter).value()),
+                 &options.localizer);
   }
   // Invalid estimator options are the operator's mistake, not the client's: refuse to start
   // rather than answer every request with an error.

@@ -367,8 +367,7 @@ int Run(int argc, char** argv) {
       std::cerr << "citypose-eval: " << segmenter.status().ToString() << "\n";
       return 1;
     }
-    localizer.facade_probability = MakeSegmenterProbabilityProvider(
-        std::shared_ptr<const Segmenter>(std::move(segmenter).value()));
+    UseSegmenter(std::shared_ptr<const Segmenter>(std::move(segmenter).value()), &localizer);
   }
   std::vector<SceneOutcome> outcomes(names->size());
   std::atomic<size_t> next{0};

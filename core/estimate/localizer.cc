@@ -186,6 +186,8 @@ StatusOr<LocalizeResult> Localize(const LocalizeQuery& query, const CityMap& map
   clock.Restart();
   for (const auto& [name, value] : translation->counters) result.counters[name] = value;
   result.counters["hypotheses"] += translation->counters["translationHypotheses"];
+  result.counters["marginPerColumn"] = translation->margin_per_column;
+  result.counters["deficitPerColumn"] = translation->deficit_per_column;
   result.log_likelihood = translation->log_likelihood;
   result.confidence = translation->confidence;
   result.message += "; " + translation->message;

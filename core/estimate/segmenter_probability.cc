@@ -53,4 +53,22 @@ FacadeProbabilityProvider MakeSegmenterProbabilityProvider(
   };
 }
 
+TranslationConfidenceCalibration PatchClassifierConfidenceCalibration() {
+  TranslationConfidenceCalibration c;
+  c.margin_center = 1.5;
+  c.margin_scale = 0.5;
+  c.deficit_center = 20.0;
+  c.deficit_scale = 4.0;
+  return c;
+}
+
+void UseSegmenter(std::shared_ptr<const Segmenter> segmenter, LocalizerOptions* options,
+                  const SegmenterProbabilityOptions& probability_options) {
+  if (segmenter != nullptr && segmenter->name() == "patch") {
+    options->translation.confidence = PatchClassifierConfidenceCalibration();
+  }
+  options->facade_probability =
+      MakeSegmenterProbabilityProvider(std::move(segmenter), probability_options);
+}
+
 }  // namespace citypose

@@ -13,6 +13,7 @@
 #include <string>
 
 #include "core/base/status.h"
+#include "core/estimate/localizer.h"
 #include "core/estimate/translation.h"
 #include "core/vision/segmenter.h"
 
@@ -36,5 +37,18 @@ StatusOr<FacadeProbabilityMap> FacadeProbabilityFromSegmentation(
 // contract), so one provider serves every worker.
 FacadeProbabilityProvider MakeSegmenterProbabilityProvider(
     std::shared_ptr<const Segmenter> segmenter, const SegmenterProbabilityOptions& options = {});
+
+// The translation confidence calibration of the shipped patch classifier
+// (models/patch_segmenter.yml.gz), fitted with `citypose-eval-translation --fit-confidence` on
+// rendered scenes of maps no evaluation uses (models/README.md has the command and the fit).
+// Refit when the model is retrained.
+TranslationConfidenceCalibration PatchClassifierConfidenceCalibration();
+
+// Configures `options` to run `segmenter` for the translation stage: the provider above, and
+// the confidence calibration of that kind of segmenter ("patch": the one above; others keep
+// options->translation.confidence). The server, citypose-eval and the benchmarks all call this,
+// so they answer alike.
+void UseSegmenter(std::shared_ptr<const Segmenter> segmenter, LocalizerOptions* options,
+                  const SegmenterProbabilityOptions& probability_options = {});
 
 }  // namespace citypose

@@ -51,6 +51,22 @@ std::vector<Scored> BestDistinct(std::vector<Scored> all, int count, double dist
 
 }  // namespace
 
+double TranslationConfidenceCalibration::Confidence(double margin_per_column,
+                                                   double deficit_per_column) const {
+  const auto logistic = [](double x) { return 1.0 / (1.0 + std::exp(-x)); };
+  return logistic((margin_per_column - margin_center) / margin_scale) *
+         logistic((deficit_center - deficit_per_column) / deficit_scale);
+}
+
+bool TranslationConfidenceCalibration::IsValid(std::string* error) const {
+  if (!(margin_scale > 0.0 && deficit_scale > 0.0) || !std::isfinite(margin_center) ||
+      !std::isfinite(deficit_center)) {
+    if (error != nullptr) *error = "confidence scales must be > 0 and centres finite";
+    return false;
+  }
+  return true;
+}
+
 bool TranslationOptions::IsValid(std::string* error) const {
   if (!upright.IsValid(error) || !columns.IsValid(error) || !hypotheses.IsValid(error) ||
       !scorer.IsValid(error)) {
@@ -85,10 +101,7 @@ bool TranslationOptions::IsValid(std::string* error) const {
   }
   if (!(runner_up_separation_m > 0.0)) return fail("runner_up_separation_m must be > 0");
   if (!(map_radius_m > 0.0 && map_radius_m <= 2000.0)) return fail("map_radius_m in (0, 2000]");
-  if (!(margin_scale > 0.0 && deficit_scale > 0.0) || !std::isfinite(margin_center) ||
-      !std::isfinite(deficit_center)) {
-    return fail("confidence scales must be > 0 and centres finite");
-  }
+  if (!confidence.IsValid(error)) return false;
   if (!(min_confidence >= 0.0 && min_confidence <= 1.0)) return fail("min_confidence in [0, 1]");
   return true;
 }
@@ -399,10 +412,7 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   est.runner_up_log_likelihood = std::isfinite(runner_up) ? runner_up : est.sensor_log_likelihood;
   est.margin_per_column = (est.log_likelihood - est.runner_up_log_likelihood) / camera.width;
   est.deficit_per_column = (scorer->UpperBound() - est.log_likelihood) / camera.width;
-  const auto logistic = [](double x) { return 1.0 / (1.0 + std::exp(-x)); };
-  est.confidence =
-      logistic((est.margin_per_column - options.margin_center) / options.margin_scale) *
-      logistic((options.deficit_center - est.deficit_per_column) / options.deficit_scale);
+  est.confidence = options.confidence.Confidence(est.margin_per_column, est.deficit_per_column);
   est.localized = est.confidence >= options.min_confidence;
   char buffer[256];
   std::snprintf(buffer, sizeof(buffer),

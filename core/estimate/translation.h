@@ -56,6 +56,27 @@ struct FacadeProbabilityMap {
 // Produces the map for a photo (the segmenter, or a label image in tests and evaluations).
 using FacadeProbabilityProvider = std::function<StatusOr<FacadeProbabilityMap>(const cv::Mat&)>;
 
+// The translation confidence: S((margin - margin_center) / margin_scale) *
+// S((deficit_center - deficit) / deficit_scale), S the logistic, both in nats per image column:
+// the margin to the best hypothesis runner_up_separation_m from the winner (another place
+// explains the photo as well), and the winner's deficit (PoseScorer::UpperBound: how much of
+// the photo it leaves unexplained, large when the true place was never hypothesised).
+//
+// Why per source: how sharp a classifier's probabilities are and how often it is wrong set the
+// typical margin and deficit of a right answer (the label oracle's right answers leave < 5 nats
+// per column unexplained, a real classifier's 5-25). Fit the four numbers per source with
+// `citypose-eval-translation --fit-confidence` on scenes of maps the evaluations do not use.
+// These defaults were fitted for the label oracle on 30 Lower East Side scenes (seed 6).
+struct TranslationConfidenceCalibration {
+  double margin_center = 1.5;
+  double margin_scale = 0.5;
+  double deficit_center = 20.0;
+  double deficit_scale = 4.0;
+
+  double Confidence(double margin_per_column, double deficit_per_column) const;
+  bool IsValid(std::string* error) const;
+};
+
 struct TranslationOptions {
   // The map neighbourhood the scorer needs: every building the photo may show. Photos along an
   // avenue see façades 300 m away; a model without them scores the truth as "sky there".
@@ -88,17 +109,11 @@ struct TranslationOptions {
   double refine_tilt_step_deg = 0.3;
   double refine_min_tilt_step_deg = 0.02;
   double max_tilt_change_deg = 3.0;
-  // Confidence = S((margin - margin_center) / margin_scale) * S((deficit_center - deficit) /
-  // deficit_scale), S the logistic, both in nats per image column: the margin to the best
-  // hypothesis this far from the winner (another place explains the photo as well), and the
-  // winner's deficit (PoseScorer::UpperBound: how much of the photo it leaves unexplained,
-  // large when the true place was never hypothesised). Calibrated on 30 Lower East Side scenes
-  // (seed 6) and checked on 30 others (seed 7), see bench/translation_eval.cc.
+  // The best hypothesis this far from the winner is the runner-up of the confidence's margin.
   double runner_up_separation_m = 3.0;
-  double margin_center = 1.5;
-  double margin_scale = 0.5;
-  double deficit_center = 20.0;
-  double deficit_scale = 4.0;
+  // How margin and deficit map to a confidence; depends on the p(façade) source (see
+  // TranslationConfidenceCalibration). The default is the label-image oracle's.
+  TranslationConfidenceCalibration confidence;
   // Below this confidence the position is not reported as localized.
   double min_confidence = 0.5;
 
