@@ -49,7 +49,7 @@ struct Row {
   double sensor_rot_deg = 0;
   bool full_localized = false;
   double full_conf = 0;
-  double l_truth = 0, l_est = 0, margin = 0, deficit = 0, hyps = 0, cols = 0;
+  double l_truth = 0, l_est = 0, margin = 0, deficit = 0, agreement = 0, hyps = 0, cols = 0;
 };
 
 double Quantile(std::vector<double> v, double q) {
@@ -70,41 +70,66 @@ void ErrorRow(const char* label, const std::vector<double>& e) {
 }
 
 // Fits TranslationConfidenceCalibration to the true-rotation runs by log loss against "the most
-// likely position is within 2 m", on a grid (four numbers; the likelihood is not convex in the
-// centres), prints it and what it does at the 0.5 threshold.
+// likely position is within 2 m", prints it and what it does at the 0.5 threshold.
 void FitConfidence(const std::vector<Row>& rows) {
   if (rows.size() < 10) {
     std::printf("\n--fit-confidence: %zu scenes are too few to fit\n", rows.size());
     return;
   }
-  const auto grid = [](double lo, double hi, int n) {
-    std::vector<double> v;
-    for (int i = 0; i < n; ++i) v.push_back(lo * std::pow(hi / lo, i / (n - 1.0)));
-    return v;
+  const auto loss_of = [&rows](const TranslationConfidenceCalibration& c) {
+    double loss = 0.0;
+    for (const Row& r : rows) {
+      const double p =
+          std::clamp(c.Confidence(r.margin, r.deficit, r.agreement), 1e-4, 1.0 - 1e-4);
+      loss -= r.truth_rot_m < 2.0 ? std::log(p) : std::log(1.0 - p);
+    }
+    return loss;
   };
+  // Coordinate descent over log grids (the loss is not convex in the centres): each of the six
+  // numbers in turn takes its best grid value, three sweeps.
+  struct Axis {
+    double TranslationConfidenceCalibration::*field;
+    double lo, hi;
+  };
+  const std::vector<Axis> axes = {
+      {&TranslationConfidenceCalibration::margin_center, 0.2, 60.0},
+      {&TranslationConfidenceCalibration::margin_scale, 0.1, 30.0},
+      {&TranslationConfidenceCalibration::deficit_center, 1.0, 120.0},
+      {&TranslationConfidenceCalibration::deficit_scale, 0.25, 40.0},
+      {&TranslationConfidenceCalibration::agreement_center, 0.01, 0.9},
+      {&TranslationConfidenceCalibration::agreement_scale, 0.005, 0.5}};
   TranslationConfidenceCalibration best;
-  double best_loss = std::numeric_limits<double>::infinity();
-  for (double mc : grid(0.2, 40.0, 24)) {
-    for (double ms : grid(0.1, 20.0, 16)) {
-      for (double dc : grid(1.0, 80.0, 24)) {
-        for (double ds : grid(0.25, 20.0, 16)) {
-          TranslationConfidenceCalibration c{mc, ms, dc, ds};
-          double loss = 0.0;
-          for (const Row& r : rows) {
-            const double p = std::clamp(c.Confidence(r.margin, r.deficit), 1e-4, 1.0 - 1e-4);
-            loss -= r.truth_rot_m < 2.0 ? std::log(p) : std::log(1.0 - p);
-          }
-          if (loss < best_loss) {
-            best_loss = loss;
-            best = c;
-          }
+  best.agreement_center = 0.2;
+  best.agreement_scale = 0.05;
+  double best_loss = loss_of(best);
+  for (int sweep = 0; sweep < 3; ++sweep) {
+    for (const Axis& axis : axes) {
+      for (int i = 0; i < 64; ++i) {
+        TranslationConfidenceCalibration c = best;
+        c.*axis.field = axis.lo * std::pow(axis.hi / axis.lo, i / 63.0);
+        const double loss = loss_of(c);
+        if (loss < best_loss) {
+          best_loss = loss;
+          best = c;
         }
       }
     }
   }
   int localized = 0, good = 0, worse = 0;
+  std::printf("\n| min_confidence | localized | within 2 m | worse than the sensor |\n|---|---|---|---|\n");
+  for (double threshold : {0.5, 0.6, 0.7, 0.8, 0.9, 0.95}) {
+    localized = good = worse = 0;
+    for (const Row& r : rows) {
+      if (best.Confidence(r.margin, r.deficit, r.agreement) < threshold) continue;
+      ++localized;
+      good += r.truth_rot_m < 2.0;
+      worse += r.truth_rot_m > r.sensor_m;
+    }
+    std::printf("| %.2f | %d | %d | %d |\n", threshold, localized, good, worse);
+  }
+  localized = good = worse = 0;
   for (const Row& r : rows) {
-    if (best.Confidence(r.margin, r.deficit) < 0.5) continue;
+    if (best.Confidence(r.margin, r.deficit, r.agreement) < 0.5) continue;
     ++localized;
     good += r.truth_rot_m < 2.0;
     worse += r.truth_rot_m > r.sensor_m;
@@ -112,10 +137,12 @@ void FitConfidence(const std::vector<Row>& rows) {
   std::printf(
       "\nfitted confidence (log loss %.3f per scene, target: most likely position < 2 m):\n"
       "  margin_center %.3f  margin_scale %.3f  deficit_center %.3f  deficit_scale %.3f\n"
+      "  agreement_center %.3f  agreement_scale %.3f\n"
       "  at confidence >= 0.5: %d of %zu localized, %d of them within 2 m, %d worse than the "
       "sensor\n",
       best_loss / rows.size(), best.margin_center, best.margin_scale, best.deficit_center,
-      best.deficit_scale, localized, rows.size(), good, worse);
+      best.deficit_scale, best.agreement_center, best.agreement_scale, localized, rows.size(),
+      good, worse);
 }
 
 // Thread CPU time: wall time on a shared, loaded machine measures the neighbours' compiles.
@@ -261,6 +288,7 @@ int Run(int argc, char** argv) {
       }
       row.margin = est->margin_per_column;
       row.deficit = est->deficit_per_column;
+      row.agreement = est->edge_agreement;
       row.hyps = est->counters["translationHypotheses"];
       row.cols = est->counters["candidateColumns"];
     }
@@ -290,11 +318,11 @@ int Run(int argc, char** argv) {
     }
     total_ms.push_back(total);
     std::printf(
-        "%s sensor %5.1f m %4.1f deg | true-R: %6.2f m conf %.2f margin %.3f deficit %.3f "
+        "%s sensor %5.1f m %4.1f deg | true-R: %6.2f m conf %.2f margin %.3f deficit %.3f agree %.2f "
         "L(truth)-L(est) "
         "%.0f cols %.0f hyps %.0f | full: %6.2f m %5.2f deg %s conf %.2f\n",
         stem.c_str(), row.sensor_m, row.sensor_rot_deg, row.truth_rot_m, row.truth_rot_conf,
-        row.margin, row.deficit, row.l_truth - row.l_est, row.cols, row.hyps, row.full_m,
+        row.margin, row.deficit, row.agreement, row.l_truth - row.l_est, row.cols, row.hyps, row.full_m,
         row.full_rot_deg, row.full_localized ? "LOC" : "ORI", row.full_conf);
     std::fflush(stdout);
     rows.push_back(row);

@@ -55,10 +55,15 @@ FacadeProbabilityProvider MakeSegmenterProbabilityProvider(
 
 TranslationConfidenceCalibration PatchClassifierConfidenceCalibration() {
   TranslationConfidenceCalibration c;
-  c.margin_center = 1.5;
-  c.margin_scale = 0.5;
-  c.deficit_center = 20.0;
-  c.deficit_scale = 4.0;
+  c.margin_center = 0.541;
+  c.margin_scale = 0.355;
+  c.deficit_center = 82.067;
+  c.deficit_scale = 0.25;
+  c.agreement_center = 0.064;
+  c.agreement_scale = 0.155;
+  // At 0.8, 25 of the 100 fitting scenes were localized, 21 within 2 m, 1 worse than the sensor
+  // (at 0.5: 78, 55 and 11).
+  c.min_confidence = 0.8;
   return c;
 }
 

@@ -52,16 +52,23 @@ std::vector<Scored> BestDistinct(std::vector<Scored> all, int count, double dist
 }  // namespace
 
 double TranslationConfidenceCalibration::Confidence(double margin_per_column,
-                                                   double deficit_per_column) const {
+                                                   double deficit_per_column,
+                                                   double edge_agreement) const {
   const auto logistic = [](double x) { return 1.0 / (1.0 + std::exp(-x)); };
   return logistic((margin_per_column - margin_center) / margin_scale) *
-         logistic((deficit_center - deficit_per_column) / deficit_scale);
+         logistic((deficit_center - deficit_per_column) / deficit_scale) *
+         logistic((edge_agreement - agreement_center) / agreement_scale);
 }
 
 bool TranslationConfidenceCalibration::IsValid(std::string* error) const {
-  if (!(margin_scale > 0.0 && deficit_scale > 0.0) || !std::isfinite(margin_center) ||
-      !std::isfinite(deficit_center)) {
+  if (!(margin_scale > 0.0 && deficit_scale > 0.0 && agreement_scale > 0.0) ||
+      !std::isfinite(margin_center) || !std::isfinite(deficit_center) ||
+      !std::isfinite(agreement_center)) {
     if (error != nullptr) *error = "confidence scales must be > 0 and centres finite";
+    return false;
+  }
+  if (!(min_confidence >= 0.0 && min_confidence <= 1.0)) {
+    if (error != nullptr) *error = "min_confidence in [0, 1]";
     return false;
   }
   return true;
@@ -94,15 +101,19 @@ bool TranslationOptions::IsValid(std::string* error) const {
   }
   if (refine_max_evaluations < 0) return fail("refine_max_evaluations must be >= 0");
   if (refine_stride < 1 || refine_stride > 32) return fail("refine_stride in [1, 32]");
+  if (prescreen_stride < 1 || prescreen_stride > 64) return fail("prescreen_stride in [1, 64]");
+  if (prescreen_keep < 1) return fail("prescreen_keep must be >= 1");
   if (!(max_yaw_change_deg >= 0.0)) return fail("max_yaw_change_deg must be >= 0");
   if (!(refine_tilt_step_deg >= 0.0 && refine_min_tilt_step_deg > 0.0 &&
         max_tilt_change_deg >= 0.0)) {
     return fail("tilt refinement steps and range must be non-negative (min step positive)");
   }
   if (!(runner_up_separation_m > 0.0)) return fail("runner_up_separation_m must be > 0");
+  if (!(edge_agreement_tolerance > 0.0 && edge_agreement_tolerance < 0.5)) {
+    return fail("edge_agreement_tolerance in (0, 0.5)");
+  }
   if (!(map_radius_m > 0.0 && map_radius_m <= 2000.0)) return fail("map_radius_m in (0, 2000]");
   if (!confidence.IsValid(error)) return false;
-  if (!(min_confidence >= 0.0 && min_confidence <= 1.0)) return fail("min_confidence in [0, 1]");
   return true;
 }
 
@@ -297,7 +308,27 @@ StatusOr<TranslationEstimate> EstimateTranslation(
     screened.push_back(
         {p, heading, scorer->Score(scored_index, p, heading, options.coarse_stride)});
   }
-  for (const TranslationHypothesis& h : hypotheses) {
+  // Large sets are pre-screened on a sparser column subset first: a hypothesis that explains the
+  // photo badly on every 16th column does so on every 4th too, and the scoring stage's cost is
+  // linear in hypotheses x columns.
+  std::vector<std::pair<double, size_t>> order;
+  if (static_cast<int>(hypotheses.size()) > options.prescreen_keep) {
+    for (size_t i = 0; i < hypotheses.size(); ++i) {
+      order.emplace_back(
+          scorer->Score(scored_index, hypotheses[i].position, heading, options.prescreen_stride),
+          i);
+    }
+    std::nth_element(order.begin(), order.begin() + options.prescreen_keep, order.end(),
+                     [](const auto& a, const auto& b) { return a.first > b.first; });
+    order.resize(options.prescreen_keep);
+    std::sort(order.begin(), order.end(),
+              [](const auto& a, const auto& b) { return a.second < b.second; });
+  } else {
+    for (size_t i = 0; i < hypotheses.size(); ++i) order.emplace_back(0.0, i);
+  }
+  est.counters["prescreenedOut"] = static_cast<double>(hypotheses.size() - order.size());
+  for (const auto& [unused, i] : order) {
+    const TranslationHypothesis& h = hypotheses[i];
     screened.push_back({h.position, heading,
                         scorer->Score(scored_index, h.position, heading, options.coarse_stride)});
   }
@@ -412,8 +443,39 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   est.runner_up_log_likelihood = std::isfinite(runner_up) ? runner_up : est.sensor_log_likelihood;
   est.margin_per_column = (est.log_likelihood - est.runner_up_log_likelihood) / camera.width;
   est.deficit_per_column = (scorer->UpperBound() - est.log_likelihood) / camera.width;
-  est.confidence = options.confidence.Confidence(est.margin_per_column, est.deficit_per_column);
-  est.localized = est.confidence >= options.min_confidence;
+  // Edge agreement: the photo's strongest vertical edges (the candidate columns) against the
+  // winner's model edges (columns where the nearest façade changes). Evidence eq. 10 does not
+  // use once the hypotheses are made, and independent of how the classifier's boundaries sit.
+  {
+    const Eigen::Vector2d forward(std::sin(winner.heading), std::cos(winner.heading));
+    const Eigen::Vector2d right(std::cos(winner.heading), -std::sin(winner.heading));
+    std::vector<double> slopes(camera.width);
+    for (int u = 0; u < camera.width; ++u) slopes[u] = (u - view->camera.cx) / view->camera.fx;
+    std::vector<ColumnCast> casts;
+    scored_index.CastColumns(winner.position, forward, right, slopes, camera_height_m,
+                             options.scorer.max_distance_m, &casts);
+    std::vector<int> edges;
+    for (int u = 1; u < camera.width; ++u) {
+      const uint32_t a = casts[u - 1].nearest ? casts[u - 1].nearest->facade : kNoFacade;
+      const uint32_t b = casts[u].nearest ? casts[u].nearest->facade : kNoFacade;
+      if (a != b) edges.push_back(u);
+    }
+    const double tol = options.edge_agreement_tolerance * camera.width;
+    int agreeing = 0;
+    for (int c : evidence->columns) {
+      const auto it = std::lower_bound(edges.begin(), edges.end(), c);
+      const bool near = (it != edges.end() && *it - c <= tol) ||
+                        (it != edges.begin() && c - *std::prev(it) <= tol);
+      agreeing += near ? 1 : 0;
+    }
+    est.edge_agreement = evidence->columns.empty()
+                             ? 0.0
+                             : static_cast<double>(agreeing) / evidence->columns.size();
+  }
+  est.counters["edgeAgreement"] = est.edge_agreement;
+  est.confidence = options.confidence.Confidence(est.margin_per_column, est.deficit_per_column,
+                                                 est.edge_agreement);
+  est.localized = est.confidence >= options.confidence.min_confidence;
   char buffer[256];
   std::snprintf(buffer, sizeof(buffer),
                 "translation %s: %.1f m from the sensor, yaw %+.2f deg, tilt %+.2f/%+.2f deg, "

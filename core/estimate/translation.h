@@ -57,7 +57,8 @@ struct FacadeProbabilityMap {
 using FacadeProbabilityProvider = std::function<StatusOr<FacadeProbabilityMap>(const cv::Mat&)>;
 
 // The translation confidence: S((margin - margin_center) / margin_scale) *
-// S((deficit_center - deficit) / deficit_scale), S the logistic, both in nats per image column:
+// S((deficit_center - deficit) / deficit_scale) * S((agreement - agreement_center) /
+// agreement_scale), S the logistic, the first two in nats per image column:
 // the margin to the best hypothesis runner_up_separation_m from the winner (another place
 // explains the photo as well), and the winner's deficit (PoseScorer::UpperBound: how much of
 // the photo it leaves unexplained, large when the true place was never hypothesised).
@@ -72,8 +73,18 @@ struct TranslationConfidenceCalibration {
   double margin_scale = 0.5;
   double deficit_center = 20.0;
   double deficit_scale = 4.0;
+  // A third factor S((agreement - agreement_center) / agreement_scale) on the edge agreement
+  // (TranslationEstimate::edge_agreement). Off by default (centre -1): the label oracle's margin
+  // and deficit already separate right from wrong; a real classifier's do not.
+  double agreement_center = -1.0;
+  double agreement_scale = 0.05;
 
-  double Confidence(double margin_per_column, double deficit_per_column) const;
+  // The confidence a position must reach to replace the sensor's (below it the stage says it
+  // is unsure): the cost of a wrong jump against a kept sensor position, per source.
+  double min_confidence = 0.5;
+
+  double Confidence(double margin_per_column, double deficit_per_column,
+                    double edge_agreement) const;
   bool IsValid(std::string* error) const;
 };
 
@@ -90,6 +101,11 @@ struct TranslationOptions {
   // Screening: every hypothesis on every coarse_stride-th scored column.
   int coarse_stride = 4;
   int max_screened = 8000;  // hypotheses beyond this (weakest column pairs) are dropped
+  // Above prescreen_keep hypotheses, all are first scored on every prescreen_stride-th scored
+  // column and only the prescreen_keep most likely go on to the screening: bounds the stage's
+  // p95 (a photo with many corners and columns yields thousands of hypotheses).
+  int prescreen_stride = 16;
+  int prescreen_keep = 1500;
   // Distinct hypotheses (farther apart than distinct_m) rescored on all scored columns, and
   // how many of those are refined.
   int num_rescored = 12;
@@ -111,11 +127,12 @@ struct TranslationOptions {
   double max_tilt_change_deg = 3.0;
   // The best hypothesis this far from the winner is the runner-up of the confidence's margin.
   double runner_up_separation_m = 3.0;
+  // A candidate column agrees with the winner when a model edge is this close (share of the
+  // image width: 1 % is 10 px at 1024).
+  double edge_agreement_tolerance = 0.01;
   // How margin and deficit map to a confidence; depends on the p(façade) source (see
   // TranslationConfidenceCalibration). The default is the label-image oracle's.
   TranslationConfidenceCalibration confidence;
-  // Below this confidence the position is not reported as localized.
-  double min_confidence = 0.5;
 
   bool IsValid(std::string* error) const;
 };
@@ -133,6 +150,8 @@ struct TranslationEstimate {
   double margin_per_column = 0.0;
   // (PoseScorer::UpperBound() - log_likelihood) / width: what the winner leaves unexplained.
   double deficit_per_column = 0.0;
+  // Share of the candidate columns within edge_agreement_tolerance of a model edge at the winner.
+  double edge_agreement = 0.0;
   double confidence = 0.0;
   std::string message;
   std::vector<std::pair<std::string, double>> timings_ms;
