@@ -103,6 +103,7 @@ bool TranslationOptions::IsValid(std::string* error) const {
   if (refine_stride < 1 || refine_stride > 32) return fail("refine_stride in [1, 32]");
   if (prescreen_stride < 1 || prescreen_stride > 64) return fail("prescreen_stride in [1, 64]");
   if (prescreen_keep < 1) return fail("prescreen_keep must be >= 1");
+  if (!(screening_distance_m > 0.0)) return fail("screening_distance_m must be > 0");
   if (!(max_yaw_change_deg >= 0.0)) return fail("max_yaw_change_deg must be >= 0");
   if (!(refine_tilt_step_deg >= 0.0 && refine_min_tilt_step_deg > 0.0 &&
         max_tilt_change_deg >= 0.0)) {
@@ -269,6 +270,10 @@ StatusOr<TranslationEstimate> EstimateTranslation(
                 view->camera.fx) +
       DegToRad(options.max_yaw_change_deg + 1.0);
   FacadeIndex wedge_index;
+  // Screening casts only against the façades within screening_distance_m: CastColumns' cost
+  // is linear (plus a sort) in the façades it is given, whatever the column count, and the
+  // far ones change only the tops of a few columns, the same for neighbouring hypotheses.
+  FacadeIndex screening_index;
   {
     const Eigen::Vector2d forward(std::sin(heading), std::cos(heading));
     const double reach = options.hypotheses.search_radius_m + options.refine_step_m * 4.0;
@@ -287,26 +292,40 @@ StatusOr<TranslationEstimate> EstimateTranslation(
       return n == 0.0 || v.dot(forward) >= cos_half * n;
     };
     std::vector<Facade> subset;
+    std::vector<Facade> near_subset;
+    const double near_reach = options.screening_distance_m + options.hypotheses.search_radius_m;
     for (const Facade& f : map.facades) {
       double t = 0.0;
       bool front = false;
       const bool keep = inside(f.a) || inside(f.b) ||
                         (IntersectRaySegment(apex, left, f.a, f.b, &t, &front) && t >= 0.0) ||
                         (IntersectRaySegment(apex, right, f.a, f.b, &t, &front) && t >= 0.0);
-      if (keep) subset.push_back(f);
+      if (!keep) continue;
+      subset.push_back(f);
+      // Distance from the sensor position to the façade segment.
+      const Eigen::Vector2d ab = f.b - f.a;
+      const double len2 = ab.squaredNorm();
+      const double u =
+          len2 > 0.0 ? std::clamp((sensor_position - f.a).dot(ab) / len2, 0.0, 1.0) : 0.0;
+      if ((f.a + u * ab - sensor_position).norm() <= near_reach) near_subset.push_back(f);
     }
+    est.counters["screenedFacades"] = static_cast<double>(near_subset.size());
+    StatusOr<FacadeIndex> near_built = FacadeIndex::Build(near_subset);
+    if (!near_built.ok()) return near_built.status();
+    screening_index = std::move(near_built).value();
     est.counters["scoredFacades"] = static_cast<double>(subset.size());
     StatusOr<FacadeIndex> built = FacadeIndex::Build(subset);
     if (!built.ok()) return built.status();
     wedge_index = std::move(built).value();
   }
   const FacadeIndex& scored_index = half_fov < 1.5 ? wedge_index : map.index;
+  const FacadeIndex& coarse_index = half_fov < 1.5 ? screening_index : map.index;
   std::vector<Scored> screened;
   screened.reserve(hypotheses.size() + starts.size());
   for (const Eigen::Vector2d& p : starts) {
     if (map.index.BuildingContaining(p).has_value()) continue;
     screened.push_back(
-        {p, heading, scorer->Score(scored_index, p, heading, options.coarse_stride)});
+        {p, heading, scorer->Score(coarse_index, p, heading, options.coarse_stride)});
   }
   // Large sets are pre-screened on a sparser column subset first: a hypothesis that explains the
   // photo badly on every 16th column does so on every 4th too, and the scoring stage's cost is
@@ -315,7 +334,7 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   if (static_cast<int>(hypotheses.size()) > options.prescreen_keep) {
     for (size_t i = 0; i < hypotheses.size(); ++i) {
       order.emplace_back(
-          scorer->Score(scored_index, hypotheses[i].position, heading, options.prescreen_stride),
+          scorer->Score(coarse_index, hypotheses[i].position, heading, options.prescreen_stride),
           i);
     }
     std::nth_element(order.begin(), order.begin() + options.prescreen_keep, order.end(),
@@ -330,7 +349,7 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   for (const auto& [unused, i] : order) {
     const TranslationHypothesis& h = hypotheses[i];
     screened.push_back({h.position, heading,
-                        scorer->Score(scored_index, h.position, heading, options.coarse_stride)});
+                        scorer->Score(coarse_index, h.position, heading, options.coarse_stride)});
   }
   std::vector<Scored> best = BestDistinct(screened, options.num_rescored, options.distinct_m);
   for (Scored& s : best) s.score = scorer->Score(scored_index, s.position, s.heading);
@@ -352,9 +371,13 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   const double max_tilt = DegToRad(options.max_tilt_change_deg);
   const double fy = view->camera.fy;
   // Row shift and slope of a residual pitch / roll (first order; see PoseScorer::Score).
+  // The search steps compare neighbouring poses on the near façades (what moves between them);
+  // the refined poses are then scored on everything.
+  const auto score_on = [&](const FacadeIndex& index, const Scored& s, int stride) {
+    return scorer->Score(index, s.position, s.heading, stride, fy * std::tan(s.pitch), -s.roll);
+  };
   const auto score_at = [&](const Scored& s, int stride) {
-    return scorer->Score(scored_index, s.position, s.heading, stride, fy * std::tan(s.pitch),
-                         -s.roll);
+    return score_on(coarse_index, s, stride);
   };
   const auto refine = [&](Scored* s) {
     double step = options.refine_step_m;
@@ -407,7 +430,7 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   const int refined = std::min<int>(options.num_refined, static_cast<int>(best.size()));
   for (int k = 0; k < refined; ++k) {
     refine(&best[k]);
-    best[k].score = score_at(best[k], 1);
+    best[k].score = score_on(scored_index, best[k], 1);
   }
   std::sort(best.begin(), best.end(),
             [](const Scored& a, const Scored& b) { return a.score > b.score; });

@@ -104,6 +104,9 @@ struct TranslationOptions {
   // Above prescreen_keep hypotheses, all are first scored on every prescreen_stride-th scored
   // column and only the prescreen_keep most likely go on to the screening: bounds the stage's
   // p95 (a photo with many corners and columns yields thousands of hypotheses).
+  // Screening (not rescoring or refinement) sees only the façades this close to the sensor
+  // position (plus the search radius): the scoring stage's cost is per façade, per hypothesis.
+  double screening_distance_m = 150.0;
   int prescreen_stride = 16;
   int prescreen_keep = 1500;
   // Distinct hypotheses (farther apart than distinct_m) rescored on all scored columns, and
