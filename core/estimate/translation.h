@@ -110,9 +110,10 @@ struct TranslationOptions {
   int prescreen_stride = 16;
   int prescreen_keep = 1500;
   // Distinct hypotheses (farther apart than distinct_m) rescored on all scored columns, and
-  // how many of those are refined.
-  int num_rescored = 12;
-  int num_refined = 3;
+  // how many of those are refined. 8 of 24 rather than 3 of 12: on 100 Manhattan renders
+  // (label oracle) 62/73/78 % within 1/2/4 m instead of 58/68/76 %, for ~40 ms more CPU.
+  int num_rescored = 24;
+  int num_refined = 8;
   double distinct_m = 1.5;
   // Pattern search on (x, y, yaw): initial and final steps, and a cap on evaluations.
   double refine_step_m = 0.5;
