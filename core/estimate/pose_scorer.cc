@@ -16,6 +16,9 @@ bool PoseScorerOptions::IsValid(std::string* error) const {
     return fail("scorer min_probability in (0, 0.5)");
   }
   if (!(max_distance_m > 0.0)) return fail("scorer max_distance_m must be > 0");
+  if (!(below_horizon_weight >= 0.0 && below_horizon_weight <= 1.0)) {
+    return fail("scorer below_horizon_weight in [0, 1]");
+  }
   return true;
 }
 
@@ -63,14 +66,15 @@ StatusOr<PoseScorer> PoseScorer::Create(const cv::Mat& facade_probability,
   for (int v = 0; v < h; ++v) {
     const float* p = facade_probability.ptr<float>(v);
     const uint8_t* m = valid_mask.empty() ? nullptr : valid_mask.ptr<uint8_t>(v);
+    const double w = v > upright_camera.cy ? options.below_horizon_weight : 1.0;
     for (int k = 0; k < n; ++k) {
       const int u = s.columns_[k];
       double d = 0.0;
       if (m == nullptr || m[u] != 0) {
         const float q = std::clamp(p[u], 0.0f, 1.0f);
         const int i = static_cast<int>(q * kLevels + 0.5f);
-        const double log_out = lut_out[i];
-        d = lut_d[i];
+        const double log_out = w * lut_out[i];
+        d = w * lut_d[i];
         s.outside_[k] += log_out;
         s.upper_bound_ += std::max(log_out, log_out + d);
       }

@@ -39,6 +39,11 @@ struct PoseScorerOptions {
   // and wrong on a few pixels must not veto a pose.
   double min_probability = 0.02;
   double max_distance_m = 400.0;
+  // Weight of the pixels below the horizon (upright rows under cy): the wall feet and the ground.
+  // A classifier's façade/ground boundary is far noisier than its skyline (measured on rendered
+  // scenes: +-10 px against +-2 px), and the foot row moves only ~f c / d^2 px per metre of
+  // distance, so noisy feet pull the position by metres. 1 = eq. 10 as published.
+  double below_horizon_weight = 1.0;
 
   bool IsValid(std::string* error) const;
 };

@@ -71,6 +71,10 @@ void UseSegmenter(std::shared_ptr<const Segmenter> segmenter, LocalizerOptions* 
                   const SegmenterProbabilityOptions& probability_options) {
   if (segmenter != nullptr && segmenter->name() == "patch") {
     options->translation.confidence = PatchClassifierConfidenceCalibration();
+    // Its wall feet are noisy (PoseScorerOptions::below_horizon_weight). 0.3 against 1.0 on
+    // 100 Manhattan renders: 15/23/34 % within 1/2/4 m instead of 9/20/32 %; 60 Lower East
+    // Side renders: 17/25/35 % instead of 8/18/28 %.
+    options->translation.scorer.below_horizon_weight = 0.3;
   }
   options->facade_probability =
       MakeSegmenterProbabilityProvider(std::move(segmenter), probability_options);

@@ -45,8 +45,8 @@ FacadeProbabilityProvider MakeSegmenterProbabilityProvider(
 TranslationConfidenceCalibration PatchClassifierConfidenceCalibration();
 
 // Configures `options` to run `segmenter` for the translation stage: the provider above, and
-// the confidence calibration of that kind of segmenter ("patch": the one above; others keep
-// options->translation.confidence). The server, citypose-eval and the benchmarks all call this,
+// what is known of that kind of segmenter ("patch": the confidence calibration above and a
+// below-horizon weight of 0.3 for its noisy wall feet; others keep the options as they are). The server, citypose-eval and the benchmarks all call this,
 // so they answer alike.
 void UseSegmenter(std::shared_ptr<const Segmenter> segmenter, LocalizerOptions* options,
                   const SegmenterProbabilityOptions& probability_options = {});
