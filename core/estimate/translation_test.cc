@@ -250,6 +250,36 @@ TEST(PoseScorerTest, PrefersTheTruePoseOverShiftedOnes) {
             scorer->Score(local->index, {5.0, 0.0}, view->heading_rad, 4));
 }
 
+// below_horizon_weight scales exactly the rows under the horizon: at 0 what the photo shows
+// there cannot change the score, at 1 it does; out-of-range weights are refused.
+TEST(PoseScorerTest, BelowHorizonWeightScalesOnlyTheRowsUnderTheHorizon) {
+  const SampledScene sampled = Sample(1);
+  const Scene& scene = sampled.scene;
+  const Eigen::Vector2d position = scene.truth.cam_in_world.head<2>();
+  StatusOr<LocalMap> local = TestMap().QueryNeighbourhood(ToLatLon(position), 200.0);
+  ASSERT_TRUE(local.ok()) << local.status().ToString();
+  StatusOr<UprightView> view = MakeUprightView(scene.camera, scene.truth.world_from_cam);
+  ASSERT_TRUE(view.ok());
+  const cv::Mat up = WarpToUpright(FacadeProbabilityFromLabels(scene.render.label).facade, *view,
+                                   cv::INTER_LINEAR);
+  cv::Mat flipped_below = up.clone();
+  const int horizon = static_cast<int>(std::ceil(view->camera.cy + 1e-9));
+  cv::Mat lower = flipped_below.rowRange(horizon, up.rows);
+  lower = 1.0 - lower;
+  const auto score = [&](const cv::Mat& p, double weight) {
+    PoseScorerOptions options;
+    options.below_horizon_weight = weight;
+    StatusOr<PoseScorer> scorer = PoseScorer::Create(p, cv::Mat(), view->camera, 1.6, options);
+    EXPECT_TRUE(scorer.ok()) << scorer.status().ToString();
+    return scorer.ok() ? scorer->Score(local->index, {0.0, 0.0}, view->heading_rad) : 0.0;
+  };
+  EXPECT_NEAR(score(up, 0.0), score(flipped_below, 0.0), 1e-6);
+  EXPECT_GT(std::abs(score(up, 1.0) - score(flipped_below, 1.0)), 1.0);
+  PoseScorerOptions bad;
+  bad.below_horizon_weight = 1.5;
+  EXPECT_FALSE(PoseScorer::Create(up, cv::Mat(), view->camera, 1.6, bad).ok());
+}
+
 // Eq. 9 on the detected columns and the map's corners puts a hypothesis next to the truth
 // whenever the photo shows two building corners; most sampled views do.
 TEST(TranslationHypothesesTest, TheTruePositionIsAmongTheHypotheses) {
