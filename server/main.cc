@@ -55,9 +55,9 @@ int main(int argc, char** argv) {
       ("facade-model", po::value(&facade_model)->default_value(facade_model),
        "patch classifier for p(facade), which the translation stage needs: a model file, "
        "'auto' (models/patch_segmenter.yml.gz under the working directory if it exists), or "
-       "'none'. Default none: the translation's confidence is not yet calibrated for the "
-       "classifier (on synthetic scenes too many confident answers were metres off), so by "
-       "default positions are kept and POSE requests answer ORIENTATION_ONLY")
+       "'none'. Default none: with the shipped classifier the translation corrects ~20 % of "
+       "synthetic scenes and makes 2-3 % worse than the sensor (README), so by default "
+       "positions are kept and POSE requests answer ORIENTATION_ONLY")
       ("listen", po::value(&options.listen_address)->default_value(options.listen_address),
        "address to bind")
       ("port", po::value(&options.port)->default_value(options.port), "TCP port (0: ephemeral)")
