@@ -11,6 +11,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 #include <random>
 
 #include "core/estimate/column_evidence.h"
@@ -219,18 +220,35 @@ TEST(ColumnEvidenceTest, FindsTheVerticalEdgesOfASyntheticFacade) {
   EXPECT_GT(e->threshold, 0.0);
 }
 
-TEST(PoseScorerTest, PrefersTheTruePoseOverShiftedOnes) {
-  const SampledScene sampled = Sample(1);
+// A seeded scene seen from its true pose: the map about the camera (at the ENU origin), the
+// upright view and the label oracle's p(façade) warped into it.
+struct UprightTruth {
+  LocalMap local;
+  UprightView view;
+  cv::Mat probability;
+  cv::Mat valid;
+};
+
+std::optional<UprightTruth> MakeUprightTruth(uint64_t seed) {
+  const SampledScene sampled = Sample(seed);
   const Scene& scene = sampled.scene;
   const Eigen::Vector2d position = scene.truth.cam_in_world.head<2>();
   StatusOr<LocalMap> local = TestMap().QueryNeighbourhood(ToLatLon(position), 200.0);
-  ASSERT_TRUE(local.ok()) << local.status().ToString();
   StatusOr<UprightView> view = MakeUprightView(scene.camera, scene.truth.world_from_cam);
-  ASSERT_TRUE(view.ok());
+  if (!local.ok() || !view.ok()) return std::nullopt;
   const FacadeProbabilityMap prob = FacadeProbabilityFromLabels(scene.render.label);
-  const cv::Mat up = WarpToUpright(prob.facade, *view, cv::INTER_LINEAR);
-  StatusOr<PoseScorer> scorer =
-      PoseScorer::Create(up, UprightValidMask(prob.facade.size(), *view), view->camera, 1.6);
+  UprightTruth t{std::move(local).value(), std::move(view).value(), cv::Mat(), cv::Mat()};
+  t.probability = WarpToUpright(prob.facade, t.view, cv::INTER_LINEAR);
+  t.valid = UprightValidMask(prob.facade.size(), t.view);
+  return t;
+}
+
+TEST(PoseScorerTest, PrefersTheTruePoseOverShiftedOnes) {
+  std::optional<UprightTruth> t = MakeUprightTruth(1);
+  ASSERT_TRUE(t.has_value());
+  const LocalMap* local = &t->local;
+  const UprightView* view = &t->view;
+  StatusOr<PoseScorer> scorer = PoseScorer::Create(t->probability, t->valid, view->camera, 1.6);
   ASSERT_TRUE(scorer.ok()) << scorer.status().ToString();
   const double truth = scorer->Score(local->index, {0.0, 0.0}, view->heading_rad);
   for (double shift : {0.5, 1.0, 2.0, 5.0}) {
@@ -253,15 +271,11 @@ TEST(PoseScorerTest, PrefersTheTruePoseOverShiftedOnes) {
 // below_horizon_weight scales exactly the rows under the horizon: at 0 what the photo shows
 // there cannot change the score, at 1 it does; out-of-range weights are refused.
 TEST(PoseScorerTest, BelowHorizonWeightScalesOnlyTheRowsUnderTheHorizon) {
-  const SampledScene sampled = Sample(1);
-  const Scene& scene = sampled.scene;
-  const Eigen::Vector2d position = scene.truth.cam_in_world.head<2>();
-  StatusOr<LocalMap> local = TestMap().QueryNeighbourhood(ToLatLon(position), 200.0);
-  ASSERT_TRUE(local.ok()) << local.status().ToString();
-  StatusOr<UprightView> view = MakeUprightView(scene.camera, scene.truth.world_from_cam);
-  ASSERT_TRUE(view.ok());
-  const cv::Mat up = WarpToUpright(FacadeProbabilityFromLabels(scene.render.label).facade, *view,
-                                   cv::INTER_LINEAR);
+  std::optional<UprightTruth> t = MakeUprightTruth(1);
+  ASSERT_TRUE(t.has_value());
+  const LocalMap* local = &t->local;
+  const UprightView* view = &t->view;
+  const cv::Mat& up = t->probability;
   cv::Mat flipped_below = up.clone();
   const int horizon = static_cast<int>(std::ceil(view->camera.cy + 1e-9));
   cv::Mat lower = flipped_below.rowRange(horizon, up.rows);
