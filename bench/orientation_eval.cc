@@ -56,6 +56,9 @@ int Main(int argc, char** argv) {
   int trials = 3;
   uint32_t seed = 20150607;
   bool quick = false;
+  bool dump = false;
+  bool area_resize = false;
+  std::string only;
   OrientationOptions orientation;
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
@@ -74,6 +77,40 @@ int Main(int argc, char** argv) {
       orientation.yaw.min_length_px = orientation.vertical.min_length_px;
     } else if (arg == "--no-joint") {
       orientation.joint_refinement = false;
+    } else if (arg == "--vertical-weight-power" && i + 1 < argc) {
+      number(&orientation.vertical.refine_weight_power);
+    } else if (arg == "--vertical-top-only") {
+      orientation.vertical.refine_on_all_candidates = false;
+    } else if (arg == "--yaw-min-tilt" && i + 1 < argc) {
+      number(&orientation.yaw.min_plane_tilt_deg);
+    } else if (arg == "--yaw-weight-power" && i + 1 < argc) {
+      number(&orientation.yaw.score_weight_power);
+    } else if (arg == "--yaw-drop-below-horizon") {
+      orientation.yaw.drop_below_horizon = true;
+    } else if (arg == "--no-reselect") {
+      orientation.joint_reselect = false;
+    } else if (arg == "--joint-peaks" && i + 1 < argc) {
+      double v = 0;
+      number(&v);
+      orientation.joint_peaks = static_cast<int>(v);
+    } else if (arg == "--max-joint-change" && i + 1 < argc) {
+      number(&orientation.max_joint_change_deg);
+    } else if (arg == "--joint-group-prior" && i + 1 < argc) {
+      number(&orientation.joint_group_prior_lines);
+    } else if (arg == "--joint-cauchy" && i + 1 < argc) {
+      orientation.joint_loss = OrientationOptions::JointLoss::kCauchy;
+      number(&orientation.joint_loss_scale_deg);
+    } else if (arg == "--joint-huber" && i + 1 < argc) {
+      orientation.joint_loss = OrientationOptions::JointLoss::kHuber;
+      number(&orientation.joint_loss_scale_deg);
+    } else if (arg == "--joint-normalise-groups") {
+      orientation.joint_normalise_groups = true;
+    } else if (arg == "--area-resize") {
+      area_resize = true;
+    } else if (arg == "--joint-lines") {
+      orientation.joint_method = OrientationOptions::JointMethod::kLineLeastSquares;
+    } else if (arg == "--joint-weight-power" && i + 1 < argc) {
+      number(&orientation.joint_line_weight_power);
     } else if (arg == "--keep-below-horizon") {
       orientation.vertical.drop_below_horizon = false;
       orientation.yaw.drop_below_horizon = false;
@@ -85,12 +122,26 @@ int Main(int argc, char** argv) {
       seed = static_cast<uint32_t>(std::strtoul(argv[++i], nullptr, 10));
     } else if (arg == "--quick") {
       quick = true;
+    } else if (arg == "--only" && i + 1 < argc) {
+      only = argv[++i];
+    } else if (arg == "--dump") {
+      dump = true;
     } else {
-      std::fprintf(stderr,
-                   "usage: %s [--yud DIR] [--trials N] [--seed S] [--quick] [--vertical-sigma D] "
-                   "[--yaw-sigma D] [--candidate-angle D] [--min-length PX] "
-                   "[--keep-below-horizon] [--no-joint]\n",
-                   argv[0]);
+      std::fprintf(
+          stderr,
+          "usage: %s [--yud DIR] [--trials N] [--seed S] [--quick] [--vertical-sigma D] "
+          "[--yaw-sigma D] [--candidate-angle D] [--min-length PX] "
+          "[--keep-below-horizon] [--no-joint] [--joint-lines] [--joint-weight-power P] "
+          "[--vertical-weight-power P] [--vertical-top-only] [--yaw-weight-power P] "
+          "[--yaw-min-tilt D] "
+          "[--yaw-drop-below-horizon] [--no-reselect] [--joint-peaks N] "
+          "[--max-joint-change D] [--joint-group-prior N] [--joint-cauchy D] [--joint-huber D] "
+          "[--joint-normalise-groups] [--area-resize] "
+          "[--only KEY] [--dump]\n"
+          "  --only KEY: run the configurations whose key ('LSD 0.625 1024x768 "
+          "manhattan') contains KEY\n"
+          "  --dump: per-sample diagnostics after each row, worst rotation first\n",
+          argv[0]);
       return 2;
     }
   }
@@ -149,6 +200,18 @@ int Main(int argc, char** argv) {
       "|-------------------|-------|-----------|-------------|----------|------|------|-"
       "--------|------|------|-----------------|-------|------|------|-------|-------|\n");
   for (const Config& c : configs) {
+    const std::string image = std::to_string(static_cast<int>(std::lround(w * c.resize))) + "x" +
+                              std::to_string(static_cast<int>(std::lround(h * c.resize)));
+    char scale[16];
+    const LineSegmentOptions defaults;
+    const double effective_scale =
+        c.working_scale > 0.0 ? c.working_scale
+                              : std::min(defaults.working_scale, defaults.max_working_side_px /
+                                                                     (std::max(w, h) * c.resize));
+    std::snprintf(scale, sizeof(scale), "%.3g", effective_scale);
+    const std::string key =
+        c.label + " " + (c.labelled ? "-" : scale) + " " + image + " " + MapName(c.map);
+    if (!only.empty() && key.find(only) == std::string::npos) continue;
     yud::RunOptions options;
     options.orientation = orientation;
     if (c.working_scale > 0.0) {  // otherwise the defaults, whatever they are
@@ -156,6 +219,7 @@ int Main(int argc, char** argv) {
       options.lines.working_scale = c.working_scale;
       options.lines.max_working_side_px = 1 << 16;
     }
+    if (area_resize) options.lines.lsd_subsampling = false;
     options.labelled_segments = c.labelled;
     options.resize = c.resize;
     options.map = c.map;
@@ -175,18 +239,6 @@ int Main(int argc, char** argv) {
       found_v += s.vertical_found;
       found_y += s.yaw_found;
     }
-    const std::string image = std::to_string(static_cast<int>(std::lround(w * c.resize))) + "x" +
-                              std::to_string(static_cast<int>(std::lround(h * c.resize)));
-    char scale[16];
-    const LineSegmentOptions defaults;
-    const double effective_scale =
-        c.working_scale > 0.0 ? c.working_scale
-                              : std::min(defaults.working_scale, defaults.max_working_side_px /
-                                                                     (std::max(w, h) * c.resize));
-    std::snprintf(scale, sizeof(scale), "%.3g", effective_scale);
-    const std::string label = c.working_scale > 0.0
-                                  ? c.label
-                                  : c.label + " (" + LineDetectorName(defaults.detector) + ")";
     char found[32];
     std::snprintf(found, sizeof(found), "%d/%d of %zu", found_v, found_y, samples.size());
     std::printf(
@@ -198,6 +250,23 @@ int Main(int argc, char** argv) {
         100 * yud::ShareBelow(rotation, 1.0), 100 * yud::ShareBelow(rotation, 2.0), found,
         c.labelled ? 0.0 : yud::Median(lines), yud::Median(vert_ms), yud::Median(yaw_ms),
         yud::Median(total), Percentile(total, 0.95));
+    if (dump) {
+      std::vector<const yud::Sample*> order;
+      for (const yud::Sample& s : samples) order.push_back(&s);
+      std::sort(order.begin(), order.end(), [](const yud::Sample* a, const yud::Sample* b) {
+        return a->rotation_error_deg > b->rotation_error_deg;
+      });
+      std::printf("  %-10s %7s %7s %7s %7s %6s %6s %6s %6s %5s %6s %6s\n", "photo", "rot", "2stage",
+                  "vert", "vstage", "v cand", "v inl", "h cand", "h inl", "joint", "change",
+                  "sensor");
+      for (const yud::Sample* s : order) {
+        std::printf("  %-10s %7.3f %7.3f %7.3f %7.3f %6d %6d %6d %6d %5d %6.2f %6.2f\n",
+                    s->name.c_str(), s->rotation_error_deg, s->two_stage_rotation_error_deg,
+                    s->vertical_error_deg, s->vertical_stage_error_deg, s->vertical_candidates,
+                    s->vertical_inliers, s->yaw_candidates, s->yaw_inliers, s->jointly_refined,
+                    s->joint_change_deg, s->sensor_rotation_error_deg);
+      }
+    }
     std::fflush(stdout);
   }
   std::printf(

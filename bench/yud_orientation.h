@@ -128,6 +128,15 @@ struct Sample {
   double vertical_ms = 0.0;
   double yaw_ms = 0.0;  // with the joint refinement
   int segments = 0;
+  // Diagnostics for the failure analysis (citypose-eval-orientation --dump).
+  int vertical_candidates = 0;
+  int vertical_inliers = 0;
+  int yaw_candidates = 0;
+  int yaw_inliers = 0;
+  double vertical_stage_error_deg = 0.0;      // the vertical after R_v alone
+  double two_stage_rotation_error_deg = 0.0;  // R_h R_v before the joint refinement
+  bool jointly_refined = false;
+  double joint_change_deg = 0.0;
 };
 
 // The true world_from_cam: up -> +z, h0 -> a world axis, then the true heading (about +z).
@@ -200,7 +209,14 @@ inline std::vector<Sample> Run(const std::vector<Photo>& photos, const RunOption
       Eigen::Matrix3d estimate = sensor;
       if (vertical.ok()) {
         sample.vertical_found = vertical->found;
+        sample.vertical_candidates = vertical->candidates;
+        sample.vertical_inliers = vertical->inliers;
         estimate = vertical->world_from_cam;
+      }
+      {
+        const Eigen::Vector3d up = estimate.transpose() * Eigen::Vector3d::UnitZ();
+        sample.vertical_stage_error_deg =
+            RadToDeg(std::acos(std::clamp(up.dot(p.up_in_cam), -1.0, 1.0)));
       }
 
       // Façade normals in the world: perpendicular to the true horizontal directions.
@@ -227,12 +243,18 @@ inline std::vector<Sample> Run(const std::vector<Photo>& photos, const RunOption
         };
         yaw = EstimateYawFromFacades(segments, camera, estimate, box, options.orientation.yaw);
       }
+      if (yaw.ok()) {
+        sample.yaw_candidates = yaw->candidates;
+        sample.yaw_inliers = yaw->inliers;
+      }
       if (yaw.ok() && yaw->found) {
         sample.yaw_found = true;
         estimate = yaw->world_from_cam;
+        sample.two_stage_rotation_error_deg = RotationAngleBetweenDeg(estimate, truth);
         if (options.orientation.joint_refinement && sample.vertical_found) {
-          RefineOrientationJointly(segments, camera, *vertical, *yaw, options.orientation,
-                                   &estimate, nullptr);
+          sample.jointly_refined =
+              RefineOrientationJointly(segments, camera, *vertical, *yaw, options.orientation,
+                                       &estimate, &sample.joint_change_deg);
         }
       }
       sample.yaw_ms = options.map == FacadeMap::kNone ? 0.0 : ms_since(start);

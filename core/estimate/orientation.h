@@ -23,13 +23,56 @@ struct OrientationOptions {
   VerticalOptions vertical;
   YawOptions yaw;
   // After the two minimal problems, all three rotation angles are refined together on the
-  // vertical and the façade inliers (Gauss-Newton on SO(3)): R_v alone ignores what horizontal
-  // lines say about pitch and roll, and the yaw was solved with R_v fixed.
+  // vertical and the façade lines: R_v alone ignores what horizontal lines say about pitch and
+  // roll, and the yaw was solved with R_v fixed (a vertical a degree off is compensated by a
+  // yaw several degrees off when the façade lines are near the horizon).
   bool joint_refinement = true;
+  enum class JointMethod {
+    // Gauss-Newton on SO(3) over all line constraints at once (loss below): each direction
+    // counts by how many (long) lines it has.
+    kLineLeastSquares,
+    // Each vanishing direction (the vertical, each group of parallel façade lines) is fitted on
+    // its own lines, then one orthonormal frame is fitted to the directions (Wahba's problem,
+    // rotation_from_directions.h): a direction that disagrees with the others (lens distortion
+    // or focal error, a building not square to its neighbours) shares the disagreement instead
+    // of the direction with fewer lines absorbing all of it. York Urban (1024x768, LSD): rotation
+    // median 0.70 / 92 % under 2 deg against 0.81 / 86 % for kLineLeastSquares (both with
+    // re-selection); on exact synthetic scenes (Lower East Side) kLineLeastSquares is better
+    // (median 0.20 against 0.32 deg), since there the lines' own noise is all there is.
+    kVanishingDirections,
+  };
+  JointMethod joint_method = JointMethod::kVanishingDirections;
+  // The inliers are re-selected among all segments under each refined rotation (vertical: the
+  // vertical stage's filters and sigma; horizontal: the yaw stage's candidates and façade
+  // assignment), joint_iterations times, starting from each of the joint_peaks best yaw
+  // hypotheses; the one with the best consensus (MSAC, both kinds of lines) wins. Without
+  // re-selection, the two stages' inliers are refined once. More than one peak was worse on
+  // York Urban (a wrong yaw trades a degree of pitch for many clutter lines).
+  bool joint_reselect = true;
+  int joint_peaks = 1;
   int joint_iterations = 5;
-  // A joint refinement that moves the rotation farther than this from the two-stage result is
-  // discarded (it would mean the inlier sets disagree).
-  double max_joint_change_deg = 3.0;
+  // Weights of the lines in the fits: length^power (2: inverse variance of pixel noise).
+  double joint_line_weight_power = 1.0;
+  // kVanishingDirections: a façade direction needs this many inlier lines to take part.
+  int joint_min_group_lines = 3;
+  // kVanishingDirections: a direction fitted on n lines has weight n / (n + this) in the frame.
+  double joint_group_prior_lines = 0.0;
+  // kVanishingDirections: a direction whose lines nearly lie in one plane through the camera is
+  // determined in one axis only; its weight is scaled by min(1, c / this), c the middle
+  // eigenvalue of its lines' weight-normalised plane-normal scatter (0: one plane).
+  double joint_full_weight_conditioning = 0.05;
+  // kLineLeastSquares: the loss on the line residuals (sines of angles) and its scale, the
+  // Gauss-Newton iterations, and whether each world direction's weights are normalised to sum
+  // to one.
+  enum class JointLoss { kSquared = 0, kCauchy = 1, kHuber = 2 };
+  JointLoss joint_loss = JointLoss::kSquared;
+  double joint_loss_scale_deg = 1.0;
+  int joint_gauss_newton_iterations = 5;
+  bool joint_normalise_groups = false;
+  // The refinement stops before moving the rotation farther than this from where it started
+  // (the two-stage result); beyond, the inlier sets would disagree. 10 rather than 3: a
+  // two-stage yaw 9 degrees off (York Urban, long non-Manhattan path edges) walks back.
+  double max_joint_change_deg = 10.0;
 
   bool IsValid(std::string* error) const;
 };
@@ -61,8 +104,10 @@ StatusOr<OrientationEstimate> EstimateOrientation(const std::vector<LineSegment>
                                                   const OrientationOptions& options);
 
 // The joint refinement alone (for callers that ran the two stages themselves): refines
-// *world_from_cam (the two-stage result) on the vertical and the façade inliers; false, and
-// *world_from_cam unchanged, when it would move more than options.max_joint_change_deg.
+// *world_from_cam (the two-stage result, RotationZ(yaw.correction_rad) * R_v) on the vertical
+// and the façade lines. With re-selection (and yaw.peaks filled by the yaw stage) it may start
+// from other yaw hypotheses and returns true with the best; without, false and *world_from_cam
+// unchanged when the fit fails or would move more than options.max_joint_change_deg.
 bool RefineOrientationJointly(const std::vector<LineSegment>& segments, const PinholeCamera& camera,
                               const VerticalEstimate& vertical, const YawEstimate& yaw,
                               const OrientationOptions& options, Eigen::Matrix3d* world_from_cam,

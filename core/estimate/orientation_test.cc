@@ -254,7 +254,13 @@ TEST(OrientationTest, NoisyLinesWithOutliers) {
   std::normal_distribution<double> pixel_noise(0.0, 0.5);
   std::uniform_real_distribution<double> ux(0.0, 1023.0), uy(0.0, 767.0);
   std::normal_distribution<double> heading_error(0.0, 15.0), tilt_error(0.0, 3.0);
+  // Pure pixel noise: inverse-variance (length^2) line weights are the right ones here; the
+  // default (length^1, chosen on real photos where the errors are not pixel noise) is checked
+  // against a looser bound.
+  OrientationOptions pixel_noise_options;
+  pixel_noise_options.joint_line_weight_power = 2.0;
   std::vector<double> errors;
+  std::vector<double> default_errors;
   for (int trial = 0; trial < 20; ++trial) {
     std::vector<LineSegment> segments = SceneSegments(pose, Camera());
     for (LineSegment& s : segments) {
@@ -271,14 +277,96 @@ TEST(OrientationTest, NoisyLinesWithOutliers) {
     const double dh = std::clamp(heading_error(rng), -30.0, 30.0);
     const Eigen::Matrix3d sensor = Perturbed(truth, dh, tilt_error(rng), tilt_error(rng));
     StatusOr<OrientationEstimate> o =
-        EstimateOrientation(segments, Camera(), sensor, CanyonCaster(), OrientationOptions());
+        EstimateOrientation(segments, Camera(), sensor, CanyonCaster(), pixel_noise_options);
     ASSERT_TRUE(o.ok());
     ASSERT_TRUE(o->vertical_corrected && o->yaw_corrected) << o->message;
     errors.push_back(RotationAngleBetweenDeg(o->world_from_cam, pose.world_from_cam));
+    o = EstimateOrientation(segments, Camera(), sensor, CanyonCaster(), OrientationOptions());
+    ASSERT_TRUE(o.ok());
+    ASSERT_TRUE(o->vertical_corrected && o->yaw_corrected) << o->message;
+    default_errors.push_back(RotationAngleBetweenDeg(o->world_from_cam, pose.world_from_cam));
   }
   std::sort(errors.begin(), errors.end());
   EXPECT_LT(errors[errors.size() / 2], 0.15) << "median rotation error";
   EXPECT_LT(errors.back(), 0.75) << "worst rotation error";
+  std::sort(default_errors.begin(), default_errors.end());
+  EXPECT_LT(default_errors[default_errors.size() / 2], 0.4) << "median, default options";
+  EXPECT_LT(default_errors.back(), 1.0) << "worst, default options";
+}
+
+TEST(OrientationTest, JointRefinementUndoesAVerticalTwoDegreesOff) {
+  // R_v two degrees off in roll: the yaw stage, solved with that vertical, compensates with a
+  // wrong yaw; the joint refinement re-selects the lines under each refined rotation and must
+  // recover all three angles, with either method.
+  const CameraPose pose = TruePose();
+  const std::vector<LineSegment> segments = SceneSegments(pose, Camera());
+  const HeadingPitchRoll truth = HeadingPitchRollFromWorldFromCam(pose.world_from_cam);
+  VerticalEstimate vertical;
+  vertical.found = true;
+  vertical.world_from_cam = Perturbed(truth, 8.0, 0.0, 2.0);
+  for (OrientationOptions::JointMethod method :
+       {OrientationOptions::JointMethod::kVanishingDirections,
+        OrientationOptions::JointMethod::kLineLeastSquares}) {
+    OrientationOptions options;
+    options.joint_method = method;
+    StatusOr<YawEstimate> yaw = EstimateYawFromFacades(segments, Camera(), vertical.world_from_cam,
+                                                       CanyonCaster(), options.yaw);
+    ASSERT_TRUE(yaw.ok() && yaw->found);
+    ASSERT_FALSE(yaw->peaks.empty());
+    Eigen::Matrix3d r = yaw->world_from_cam;
+    const double two_stage_error = RotationAngleBetweenDeg(r, pose.world_from_cam);
+    EXPECT_GT(two_stage_error, 1.5);
+    double change = 0.0;
+    ASSERT_TRUE(RefineOrientationJointly(segments, Camera(), vertical, *yaw, options, &r, &change));
+    EXPECT_LT(RotationAngleBetweenDeg(r, pose.world_from_cam), 0.05);
+    EXPECT_NEAR(change, two_stage_error, 0.1);
+    // Without re-selection the two-stage inliers (selected under the wrong vertical) are all
+    // there is; it must still not get worse.
+    options.joint_reselect = false;
+    r = yaw->world_from_cam;
+    if (RefineOrientationJointly(segments, Camera(), vertical, *yaw, options, &r, &change)) {
+      EXPECT_LT(RotationAngleBetweenDeg(r, pose.world_from_cam), two_stage_error);
+    }
+  }
+}
+
+TEST(OrientationTest, RejectsInvalidJointOptions) {
+  std::string error;
+  OrientationOptions options;
+  EXPECT_TRUE(options.IsValid(&error)) << error;
+  options.joint_peaks = 0;
+  EXPECT_FALSE(options.IsValid(&error));
+  options = OrientationOptions();
+  options.joint_loss_scale_deg = 0.0;
+  EXPECT_FALSE(options.IsValid(&error));
+  options = OrientationOptions();
+  options.joint_line_weight_power = -1.0;
+  EXPECT_FALSE(options.IsValid(&error));
+  options = OrientationOptions();
+  options.joint_min_group_lines = 1;
+  EXPECT_FALSE(options.IsValid(&error));
+}
+
+TEST(VerticalVanishingPointTest, InliersComeFromAllCandidatesNotOnlyThePairSearch) {
+  const CameraPose pose = TruePose();
+  const std::vector<LineSegment> segments = SceneSegments(pose, Camera());
+  const HeadingPitchRoll truth = HeadingPitchRollFromWorldFromCam(pose.world_from_cam);
+  const Eigen::Matrix3d sensor = Perturbed(truth, 0.0, 2.0, -2.0);
+  VerticalOptions options;
+  StatusOr<VerticalEstimate> v =
+      EstimateVerticalVanishingPoint(segments, Camera(), sensor, options);
+  ASSERT_TRUE(v.ok() && v->found) << v->reason;
+  const int all = v->inliers;
+  ASSERT_GT(all, 8);
+  options.max_candidates = 4;  // the pair search sees 4; the inliers come from all
+  v = EstimateVerticalVanishingPoint(segments, Camera(), sensor, options);
+  ASSERT_TRUE(v.ok() && v->found) << v->reason;
+  EXPECT_EQ(v->inliers, all);
+  EXPECT_LT(UpErrorDeg(v->world_from_cam, pose.world_from_cam), 0.01);
+  options.refine_on_all_candidates = false;
+  v = EstimateVerticalVanishingPoint(segments, Camera(), sensor, options);
+  ASSERT_TRUE(v.ok() && v->found) << v->reason;
+  EXPECT_LE(v->inliers, 4);
 }
 
 TEST(OrientationTest, WithoutMapOnlyPitchAndRollAreCorrected) {

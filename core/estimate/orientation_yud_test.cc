@@ -47,8 +47,9 @@ TEST_F(YudOrientationTest, VerticalFromLsdBeatsThePaper) {
   RecordProperty("median_vertical_error_deg", std::to_string(median));
   std::printf("YUD vertical: median %.3f deg, <1: %.1f%%, <2: %.1f%%\n", median,
               100 * yud::ShareBelow(e, 1.0), 100 * yud::ShareBelow(e, 2.0));
-  EXPECT_LT(median, 1.0);
-  EXPECT_GE(yud::ShareBelow(e, 2.0), 0.844);
+  // Measured 0.54 deg and 96 % (one draw per photo); floors below that, well past the paper.
+  EXPECT_LT(median, 0.65);
+  EXPECT_GE(yud::ShareBelow(e, 2.0), 0.92);
 }
 
 TEST_F(YudOrientationTest, FullRotationWithFacadesBeatsThePaper) {
@@ -61,13 +62,16 @@ TEST_F(YudOrientationTest, FullRotationWithFacadesBeatsThePaper) {
                 map == yud::FacadeMap::kBox ? "box map, ray casts" : "Manhattan façades", median,
                 100 * yud::ShareBelow(e, 1.0), 100 * yud::ShareBelow(e, 2.0));
     if (map == yud::FacadeMap::kManhattan) {
-      EXPECT_LT(median, 1.0);
-      EXPECT_GE(yud::ShareBelow(e, 2.0), 0.844);
+      // Measured 0.65 deg and 88 % (one draw per photo, 640x480); the paper: 50 % under 1,
+      // 84.4 % under 2.
+      EXPECT_LT(median, 0.8);
+      EXPECT_GE(yud::ShareBelow(e, 2.0), 0.85);
     } else {
       // The box is a crude map for these scenes (a receding wall's lines are cast onto the far
       // wall), so it only guards the ray-cast path against breaking, not the paper's figure.
-      EXPECT_LT(median, 2.0);
-      EXPECT_GE(yud::ShareBelow(e, 2.0), 0.6);
+      // Measured 1.34 deg and 72 %.
+      EXPECT_LT(median, 1.6);
+      EXPECT_GE(yud::ShareBelow(e, 2.0), 0.65);
     }
   }
 }

@@ -39,12 +39,10 @@ double AngleToVanishingPointDeg(const LineSegment& s, const Eigen::Vector3d& v) 
 // Least-squares direction minimising sum w (n . d)^2 over |d| = 1: the eigenvector of the
 // smallest eigenvalue of sum w n n^T.
 Eigen::Vector3d RefineDirection(const std::vector<Candidate>& candidates,
-                                const std::vector<int>& inliers) {
+                                const std::vector<int>& inliers, double weight_power) {
   Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
   for (int k : inliers) {
-    // Endpoint noise tilts the plane by about sigma_px / length: weight by length^2 (inverse
-    // variance).
-    const double w = candidates[k].weight * candidates[k].weight;
+    const double w = std::pow(candidates[k].weight, weight_power);
     scatter += w * candidates[k].normal * candidates[k].normal.transpose();
   }
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver(scatter);
@@ -75,6 +73,9 @@ bool VerticalOptions::IsValid(std::string* error) const {
   }
   if (refine_iterations < 0 || refine_iterations > 100) {
     return fail("vertical refine_iterations must be in [0, 100]");
+  }
+  if (!(refine_weight_power >= 0.0 && refine_weight_power <= 4.0)) {
+    return fail("vertical refine_weight_power must be in [0, 4]");
   }
   return true;
 }
@@ -126,12 +127,15 @@ StatusOr<VerticalEstimate> EstimateVerticalVanishingPoint(
     if (n.isZero()) continue;
     candidates.push_back({i, n, length});
   }
+  // The pair search runs on the longest max_candidates; the inliers are then selected from all.
+  std::vector<Candidate> all_candidates = candidates;
   if (static_cast<int>(candidates.size()) > options.max_candidates) {
     std::partial_sort(candidates.begin(), candidates.begin() + options.max_candidates,
                       candidates.end(),
                       [](const Candidate& x, const Candidate& y) { return x.weight > y.weight; });
     candidates.resize(options.max_candidates);
   }
+  if (!options.refine_on_all_candidates) all_candidates = candidates;
   estimate.candidates = static_cast<int>(candidates.size());
   if (estimate.candidates < options.min_inliers) {
     estimate.reason = "too few vertical line segments (" + std::to_string(estimate.candidates) +
@@ -174,13 +178,14 @@ StatusOr<VerticalEstimate> EstimateVerticalVanishingPoint(
   // Least-squares refinement on the inliers, re-selecting them as the direction moves.
   Eigen::Vector3d d = best_d;
   std::vector<int> inliers;
+  const int n_all = static_cast<int>(all_candidates.size());
   for (int iteration = 0; iteration <= options.refine_iterations; ++iteration) {
     inliers.clear();
-    for (int k = 0; k < n; ++k) {
-      if (std::abs(candidates[k].normal.dot(d)) < sin_sigma) inliers.push_back(k);
+    for (int k = 0; k < n_all; ++k) {
+      if (std::abs(all_candidates[k].normal.dot(d)) < sin_sigma) inliers.push_back(k);
     }
     if (iteration == options.refine_iterations || static_cast<int>(inliers.size()) < 2) break;
-    Eigen::Vector3d refined = RefineDirection(candidates, inliers);
+    Eigen::Vector3d refined = RefineDirection(all_candidates, inliers, options.refine_weight_power);
     if (refined.dot(sensor_up) < 0.0) refined = -refined;
     d = refined;
   }
@@ -196,9 +201,9 @@ StatusOr<VerticalEstimate> EstimateVerticalVanishingPoint(
 
   double sum_sq = 0.0;
   for (int k : inliers) {
-    const double r = RadToDeg(std::asin(std::min(1.0, std::abs(candidates[k].normal.dot(d)))));
+    const double r = RadToDeg(std::asin(std::min(1.0, std::abs(all_candidates[k].normal.dot(d)))));
     sum_sq += r * r;
-    estimate.inlier_indices.push_back(candidates[k].index);
+    estimate.inlier_indices.push_back(all_candidates[k].index);
   }
   std::sort(estimate.inlier_indices.begin(), estimate.inlier_indices.end());
   estimate.found = true;

@@ -49,6 +49,13 @@ struct VerticalOptions {
   // Hypotheses farther than this from the sensor's vertical are rejected.
   double max_correction_deg = 15.0;
   int refine_iterations = 3;
+  // Least-squares weights of the inliers: length^power. Endpoint noise tilts a plane by about
+  // sigma_px / length (power 2 is inverse variance), but on real photos the errors that matter
+  // are not pixel noise (lens distortion, lines that are not quite vertical).
+  double refine_weight_power = 2.0;
+  // The refinement selects inliers among all candidates, not only the max_candidates longest
+  // the pair search ran on.
+  bool refine_on_all_candidates = true;
 
   bool IsValid(std::string* error) const;
 };

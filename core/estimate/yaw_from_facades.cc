@@ -57,8 +57,12 @@ struct Evaluation {
   double sum_sq_deg = 0.0;
 };
 
+double ScoreWeight(const HorizontalLine& line, double weight_power) {
+  return std::pow(line.weight, weight_power);
+}
+
 Evaluation Evaluate(const std::vector<HorizontalLine>& lines, const Normals& normals, double phi,
-                    double sin_sigma) {
+                    double sin_sigma, double weight_power) {
   Evaluation e;
   e.phi = phi;
   for (int i = 0; i < static_cast<int>(lines.size()); ++i) {
@@ -74,7 +78,8 @@ Evaluation Evaluate(const std::vector<HorizontalLine>& lines, const Normals& nor
     }
     if (best_normal == nullptr) continue;
     const double u = best / sin_sigma;
-    e.score += lines[i].weight * (1.0 - u * u);  // MSAC: truncated quadratic, length-weighted
+    // MSAC: truncated quadratic, length^power-weighted.
+    e.score += ScoreWeight(lines[i], weight_power) * (1.0 - u * u);
     e.inliers.push_back(i);
     e.assigned.push_back(*best_normal);
     const double deg = RadToDeg(std::asin(std::min(1.0, best)));
@@ -172,9 +177,12 @@ YawEstimate Solve(const std::vector<HorizontalLine>& lines, const std::vector<Hy
   Evaluation best;
   best.score = -1.0;
   Normals normals(lines.size());
+  estimate.lines = lines;
+  estimate.world_from_cam_v = world_from_cam_v;
   for (double peak : HypothesisPeaks(hyps, sigma, options.max_peaks)) {
     assign(peak, &normals);
-    Evaluation e = Evaluate(lines, normals, peak, sin_sigma);
+    Evaluation e = Evaluate(lines, normals, peak, sin_sigma, options.score_weight_power);
+    Normals e_normals = normals;
     // Least squares is not robust: a few long lines explained by the wrong façade can pull the
     // yaw away from the consensus (LES scene: from -3.5 to -10.3 degrees, losing 23 of 63
     // inliers). A step is kept only when the re-assigned consensus score improves.
@@ -183,12 +191,17 @@ YawEstimate Solve(const std::vector<HorizontalLine>& lines, const std::vector<Hy
       const double refined = RefinePhi(lines, e, e.phi);
       if (!(std::abs(refined) <= max_correction)) break;
       assign(refined, &normals);
-      Evaluation next = Evaluate(lines, normals, refined, sin_sigma);
+      Evaluation next = Evaluate(lines, normals, refined, sin_sigma, options.score_weight_power);
       if (!(next.score > e.score)) break;
       e = std::move(next);
+      e_normals = normals;
     }
+    estimate.peaks.push_back(
+        {e.phi, e.score, static_cast<int>(e.inliers.size()), std::move(e_normals)});
     if (e.score > best.score) best = std::move(e);
   }
+  std::stable_sort(estimate.peaks.begin(), estimate.peaks.end(),
+                   [](const YawPeak& x, const YawPeak& y) { return x.score > y.score; });
   if (static_cast<int>(best.inliers.size()) < options.min_inliers) {
     estimate.reason = "too few horizontal segments agree with the façades (" +
                       std::to_string(best.inliers.size()) + " inliers, need " +
@@ -208,12 +221,12 @@ YawEstimate Solve(const std::vector<HorizontalLine>& lines, const std::vector<Hy
 }
 
 void AddHypotheses(const std::vector<HorizontalLine>& lines, const Normals& normals,
-                   double max_correction, std::vector<Hypothesis>* hyps) {
+                   double max_correction, double weight_power, std::vector<Hypothesis>* hyps) {
   for (size_t i = 0; i < lines.size(); ++i) {
     for (const Eigen::Vector2d& n : normals[i]) {
       const std::optional<double> phi = YawFromLineAndFacade(lines[i], n);
       if (phi.has_value() && std::abs(*phi) <= max_correction) {
-        hyps->push_back({*phi, lines[i].weight});
+        hyps->push_back({*phi, ScoreWeight(lines[i], weight_power)});
       }
     }
   }
@@ -258,6 +271,9 @@ bool YawOptions::IsValid(std::string* error) const {
   if (max_lines < 1) return fail("yaw max_lines must be >= 1");
   if (max_peaks < 1) return fail("yaw max_peaks must be >= 1");
   if (min_inliers < 1) return fail("yaw min_inliers must be >= 1");
+  if (!(score_weight_power >= 0.0 && score_weight_power <= 4.0)) {
+    return fail("yaw score_weight_power must be in [0, 4]");
+  }
   if (refine_iterations < 0 || refine_iterations > 100) {
     return fail("yaw refine_iterations must be in [0, 100]");
   }
@@ -342,7 +358,8 @@ StatusOr<YawEstimate> SolveYaw(const std::vector<HorizontalLine>& lines,
     return InvalidArgumentError("one list of façade normals per line is required");
   }
   std::vector<Hypothesis> hyps;
-  AddHypotheses(lines, facade_normals, DegToRad(options.max_correction_deg), &hyps);
+  AddHypotheses(lines, facade_normals, DegToRad(options.max_correction_deg),
+                options.score_weight_power, &hyps);
   const AssignFn fixed = [&facade_normals](double, Normals* normals) { *normals = facade_normals; };
   return Solve(lines, hyps, fixed, world_from_cam_v, options);
 }
@@ -383,7 +400,7 @@ StatusOr<YawEstimate> EstimateYawFromFacades(const std::vector<LineSegment>& seg
   const int steps = static_cast<int>(std::floor(options.start_range_deg / options.start_step_deg));
   for (int k = -steps; k <= steps; ++k) {
     by_ray_cast(DegToRad(k * options.start_step_deg), &normals);
-    AddHypotheses(lines, normals, max_correction, &hyps);
+    AddHypotheses(lines, normals, max_correction, options.score_weight_power, &hyps);
   }
   return Solve(lines, hyps, by_ray_cast, world_from_cam_v, options);
 }

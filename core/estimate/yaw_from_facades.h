@@ -58,6 +58,8 @@ struct YawOptions {
   int max_peaks = 8;    // hypothesis-histogram peaks evaluated with a full re-assignment
   int min_inliers = 4;
   int refine_iterations = 3;
+  // Consensus weights (MSAC score, hypothesis density): length^power.
+  double score_weight_power = 1.0;
 
   bool IsValid(std::string* error) const;
 };
@@ -74,6 +76,16 @@ struct HorizontalLine {
   double weight = 1.0;  // segment length
 };
 
+// One evaluated hypothesis of the consensus (a peak of the pair hypotheses, refined).
+struct YawPeak {
+  double correction_rad = 0.0;  // phi
+  double score = 0.0;           // MSAC consensus
+  int inliers = 0;
+  // The outward normals of the façades each of YawEstimate::lines may lie on under phi (the
+  // assignment the score was computed with).
+  std::vector<std::vector<Eigen::Vector2d>> facade_normals;
+};
+
 struct YawEstimate {
   bool found = false;
   std::string reason;
@@ -86,6 +98,11 @@ struct YawEstimate {
   std::vector<int> inlier_indices;  // into the input segments
   // The outward normal of the façade each inlier was explained by (parallel to the above).
   std::vector<Eigen::Vector2d> inlier_facade_normals;
+  // For a later joint refinement (orientation.h): the horizontal candidates, the R_v they were
+  // computed in, and every hypothesis evaluated, best first (peaks[0] is the estimate).
+  std::vector<HorizontalLine> lines;
+  Eigen::Matrix3d world_from_cam_v = Eigen::Matrix3d::Identity();
+  std::vector<YawPeak> peaks;
 };
 
 // Eq. 7-8 for one pair: the facing root phi (radians, wrapped to (-pi, pi]), or nullopt when

@@ -67,8 +67,13 @@ StatusOr<std::vector<LineSegment>> DetectLineSegments(const cv::Mat& image,
     const int longer_side = std::max(grey.cols, grey.rows);
     const double scale = std::min(options.working_scale,
                                   static_cast<double>(options.max_working_side_px) / longer_side);
+    // LSD: its own Gaussian sub-sampling (the method's anti-aliasing) does the whole reduction,
+    // at kLsdInternalScale * scale, instead of an area resize followed by a second sub-sampling
+    // (the same effective resolution; the area resize alone cost ~2 ms of ~25 at 1024x768).
+    const bool lsd_sampling =
+        options.detector == LineDetector::kLsd && options.lsd_subsampling && scale < 1.0;
     cv::Mat working = grey;
-    if (scale < 1.0) {
+    if (scale < 1.0 && !lsd_sampling) {
       // INTER_AREA averages whole source pixels, the anti-aliased downscale line detectors want.
       cv::resize(grey, working, cv::Size(), scale, scale, cv::INTER_AREA);
     }
@@ -79,13 +84,13 @@ StatusOr<std::vector<LineSegment>> DetectLineSegments(const cv::Mat& image,
     std::vector<cv::Vec4f> raw;
     double detector_scale = 1.0;
     if (options.detector == LineDetector::kLsd) {
+      detector_scale = lsd_sampling ? kLsdInternalScale * scale : kLsdInternalScale;
       cv::Ptr<cv::LineSegmentDetector> lsd =
-          cv::createLineSegmentDetector(cv::LSD_REFINE_STD, kLsdInternalScale);
+          cv::createLineSegmentDetector(cv::LSD_REFINE_STD, detector_scale);
       lsd->detect(working, raw);
       // OpenCV's LSD divides by its internal scale without the half-pixel shift (measured on a
       // step edge: 0.13 px bias at scale 0.8); undo that so endpoints are in centre-at-integer
       // coordinates of `working`.
-      detector_scale = kLsdInternalScale;
     } else {
       // Length threshold 10 px at the working scale, the ximgproc default; finer filtering is
       // min_length_px below. FLD's Canny edges sit on pixel centres (no sub-pixel offset).

@@ -40,6 +40,9 @@ struct LineSegmentOptions {
   // 1024x768 input: rotation median 0.85 deg at full size, 0.84 at 640 px, but only 80% under
   // 2 deg at 512 px against 88% at 640; bench/orientation_eval.cc).
   int max_working_side_px = 640;
+  // LSD only: the reduction to the working scale is done by LSD's own Gaussian sub-sampling
+  // (one anti-aliasing step, no separate resize); false: an area resize, then LSD's usual 0.8.
+  bool lsd_subsampling = true;
 
   bool IsValid(std::string* error) const;
 };
