@@ -79,6 +79,8 @@ int Main(int argc, char** argv) {
       orientation.joint_refinement = false;
     } else if (arg == "--vertical-weight-power" && i + 1 < argc) {
       number(&orientation.vertical.refine_weight_power);
+    } else if (arg == "--vertical-max-candidates" && i + 1 < argc) {
+      orientation.vertical.max_candidates = std::atoi(argv[++i]);
     } else if (arg == "--vertical-top-only") {
       orientation.vertical.refine_on_all_candidates = false;
     } else if (arg == "--yaw-min-tilt" && i + 1 < argc) {

@@ -43,8 +43,10 @@ struct VerticalOptions {
   // distortion left in (York Urban: hand-labelled verticals disagree with the ground truth by
   // 0.4 degrees median, 1.2 at the 90th percentile); 2 was best of 1 / 1.5 / 2 there.
   double sigma_deg = 2.0;
-  // The longest candidates kept for the O(n^2) pair search (O(n^3) with scoring).
-  int max_candidates = 100;
+  // The longest candidates kept for the O(n^2) pair search (O(n^3) with scoring); the inliers
+  // are then selected among all candidates (refine_on_all_candidates). York Urban 1024x768:
+  // 100 -> 60 took the stage from 1.1 to 0.4 ms with the same vertical errors.
+  int max_candidates = 60;
   int min_inliers = 3;
   // Hypotheses farther than this from the sensor's vertical are rejected.
   double max_correction_deg = 15.0;
