@@ -23,6 +23,7 @@ citypose_set_warnings(citypose-eval-translation)
 
 # citypose-eval-seg: segmenters on the LabelMeFacade val split (IoU, accuracy, time, calibration).
 add_executable(citypose-eval-seg ${CMAKE_CURRENT_SOURCE_DIR}/seg_eval.cc)
-target_link_libraries(citypose-eval-seg PRIVATE citypose_vision Boost::program_options)
+target_link_libraries(citypose-eval-seg PRIVATE citypose_estimate citypose_vision
+                      Boost::program_options)
 target_compile_definitions(citypose-eval-seg PRIVATE CITYPOSE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 citypose_set_warnings(citypose-eval-seg)

@@ -23,6 +23,7 @@
 #include <string>
 #include <vector>
 
+#include "core/estimate/segmenter_probability.h"
 #include "core/vision/enet_segmenter.h"
 #include "core/vision/patch_classifier_segmenter.h"
 #include "core/vision/segmentation_data.h"
@@ -39,6 +40,8 @@ struct Evaluation {
   int photos = 0;
   SegmentationConfusion confusion;
   int64_t facade_tp = 0, facade_fp = 0, facade_fn = 0;  // p(façade) > 0.5 vs truth 1|6
+  // The window mask the translation stage is served (FacadeProbabilityFromSegmentation) vs 6.
+  int64_t window_tp = 0, window_fp = 0, window_fn = 0;
   std::array<int64_t, kBins> bin_count{};
   std::array<double, kBins> bin_p_sum{};
   std::array<int64_t, kBins> bin_facade{};
@@ -49,6 +52,14 @@ struct Evaluation {
 
 void Score(const SegmentationResult& result, const cv::Mat& truth, Evaluation* eval) {
   const cv::Mat labels = result.LabelsAt(truth.size());
+  StatusOr<FacadeProbabilityMap> served = FacadeProbabilityFromSegmentation(result, truth.size());
+  if (served.ok() && !served->window_mask.empty()) {
+    const cv::Mat is_window = truth == 6;
+    const cv::Mat said_window = served->window_mask != 0;
+    eval->window_tp += cv::countNonZero(is_window & said_window);
+    eval->window_fp += cv::countNonZero(~is_window & said_window);
+    eval->window_fn += cv::countNonZero(is_window & ~said_window);
+  }
   eval->confusion.Add(truth, labels);
   const cv::Mat p = result.ProbabilityAt(SegClass::kFacade, truth.size());
   for (int y = 0; y < truth.rows; ++y) {
@@ -251,6 +262,11 @@ int main(int argc, char** argv) {
   std::printf(
       "\n'acc' merges window into facade (the paper's classes); 'acc(+w)' scores all 7 ids.\n");
   std::printf("'f>0.5' = IoU of p(facade) > 0.5 against facade+window (façade-vs-rest).\n");
+  for (const Evaluation& e : evals) {
+    const int64_t d = e.window_tp + e.window_fp + e.window_fn;
+    std::printf("served window mask (translation stage's rule), %s: IoU %s\n", e.name.c_str(),
+                d == 0 ? "n/a" : Fmt(static_cast<double>(e.window_tp) / d).c_str());
+  }
   std::printf("roof is n/a: LabelMeFacade has no roof class.\n");
   std::printf(
       "wall/cpu ms: median Segment() on a 1024x768 photo, one thread (cpu = process\n"
