@@ -240,18 +240,33 @@ class Session : public std::enable_shared_from_this<Session> {
     }
     close_after_write_ = response.close || !keep_alive_ || shared_->service->draining();
     status_ = response.status;
+    const auto fill_header = [&](auto& res) {
+      res.version(11);
+      res.result(static_cast<unsigned>(response.status));
+      res.set(http::field::server, "citypose");
+      res.set(http::field::content_type, response.content_type);
+      res.set("X-Request-Id", head_.request_id);
+      for (const auto& [name, value] : response.headers) res.set(name, value);
+      res.keep_alive(!close_after_write_);
+    };
+    stream_.expires_after(options().write_timeout);
+    if (head_.method == "HEAD") {
+      // The GET response's header with its Content-Length, and no body.
+      auto res = std::make_shared<http::response<http::empty_body>>();
+      fill_header(*res);
+      res->content_length(response.body.size());
+      bytes_out_ = 0;
+      http::async_write(stream_, *res,
+                        [self = shared_from_this(), res](beast::error_code ec, size_t) {
+                          self->OnWrite(ec);
+                        });
+      return;
+    }
     auto res = std::make_shared<http::response<http::string_body>>();
-    res->version(11);
-    res->result(static_cast<unsigned>(response.status));
-    res->set(http::field::server, "citypose");
-    res->set(http::field::content_type, response.content_type);
-    res->set("X-Request-Id", head_.request_id);
-    for (const auto& [name, value] : response.headers) res->set(name, value);
+    fill_header(*res);
     res->body() = std::move(response.body);
-    res->keep_alive(!close_after_write_);
     res->prepare_payload();
     bytes_out_ = res->body().size();
-    stream_.expires_after(options().write_timeout);
     http::async_write(stream_, *res, [self = shared_from_this(), res](beast::error_code ec, size_t) {
       self->OnWrite(ec);
     });

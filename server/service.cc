@@ -196,11 +196,14 @@ std::optional<HttpResponse> Service::Admit(const HttpRequest& head, bool check_d
                                      "; see /v1/localize, /v1/map, /v1/buildings, /healthz, "
                                      "/readyz, /metrics"));
   }
-  if (head.method != info->method) {
+  // HEAD is GET without the body (RFC 9110 §9.3.2): load balancers and `curl -I` probe with it.
+  const bool is_get = info->method == "GET";
+  if (head.method != info->method && !(is_get && head.method == "HEAD")) {
+    const std::string allowed = is_get ? "GET, HEAD" : std::string(info->method);
     HttpResponse response = *refuse(ApiError::Make(
         405, "INVALID_ARGUMENT", "METHOD_NOT_ALLOWED",
-        std::string(info->path_template) + " takes " + std::string(info->method)));
-    response.headers.emplace_back("Allow", std::string(info->method));
+        std::string(info->path_template) + " takes " + allowed));
+    response.headers.emplace_back("Allow", allowed);
     return response;
   }
   if (info->needs_key && api_keys_.enabled() &&

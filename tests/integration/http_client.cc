@@ -87,7 +87,7 @@ bool HttpConnection::Fill(int timeout_ms) {
   return true;
 }
 
-std::optional<HttpReply> HttpConnection::Read(int timeout_ms) {
+std::optional<HttpReply> HttpConnection::Read(int timeout_ms, bool no_body) {
   const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
   auto left = [&until] {
     return static_cast<int>(std::max<int64_t>(
@@ -116,7 +116,7 @@ std::optional<HttpReply> HttpConnection::Read(int timeout_ms) {
     reply.headers.emplace_back(std::string(line.substr(0, colon)), std::string(value));
   }
   size_t length = 0;
-  if (const std::string cl = reply.Header("Content-Length"); !cl.empty()) {
+  if (const std::string cl = reply.Header("Content-Length"); !cl.empty() && !no_body) {
     length = std::stoul(cl);
   }
   const size_t body_start = header_end + 4;

@@ -38,7 +38,9 @@ class HttpConnection {
   bool Connect(uint16_t port);
   bool Send(std::string_view bytes);
   // Reads one response (a "100 Continue" is a response too). nullopt on timeout or close.
-  std::optional<HttpReply> Read(int timeout_ms = 15000);
+  // `no_body`: the answer to a HEAD request, whose Content-Length announces a body that is not
+  // sent.
+  std::optional<HttpReply> Read(int timeout_ms = 15000, bool no_body = false);
   // True when the server closes the connection within the timeout.
   bool WaitForClose(int timeout_ms);
   void Close();

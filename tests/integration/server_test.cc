@@ -414,6 +414,9 @@ TEST_F(ServerTest, EveryErrorRowHasItsCodeAndBody) {
   auto wrong_method = Fetch(port_, "GET", "/v1/localize");
   ExpectError(wrong_method, 405, "INVALID_ARGUMENT", "METHOD_NOT_ALLOWED");
   EXPECT_EQ(wrong_method->Header("Allow"), "POST");
+  auto post_map = Fetch(port_, "POST", "/v1/map");
+  ExpectError(post_map, 405, "INVALID_ARGUMENT", "METHOD_NOT_ALLOWED");
+  EXPECT_EQ(post_map->Header("Allow"), "GET, HEAD");
 
   // 415: decided from the headers.
   ExpectError(Fetch(port_, "POST", "/v1/localize", {{"Content-Type", "text/plain"}}, "hello"), 415,
@@ -510,6 +513,14 @@ TEST_F(ServerTest, ExpectContinueAndKeepAlive) {
   auto health = connection.Read(5000);
   ASSERT_TRUE(health);
   EXPECT_EQ(health->status, 200);
+  // HEAD: GET's status and Content-Length, no body (the next response on the connection
+  // starts right after the header, which the exchange after this one checks).
+  ASSERT_TRUE(connection.Send(BuildRequest("HEAD", "/v1/map", {}, "")));
+  auto head = connection.Read(5000, /*no_body=*/true);
+  ASSERT_TRUE(head);
+  EXPECT_EQ(head->status, 200);
+  EXPECT_EQ(head->Header("Content-Type"), "application/json");
+  EXPECT_GT(std::stoul(head->Header("Content-Length")), 10u);
   ASSERT_TRUE(connection.Send(BuildRequest("POST", "/v1/localize",
                                            {{"Content-Type", "application/json"}}, body)));
   ExpectLocalized(connection.Read(), &response);
