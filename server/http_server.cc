@@ -2,8 +2,7 @@
 
 #include "server/http_server.h"
 
-#include <utility>  // before Asio (GCC 12 + Boost 1.74)
-
+#include <atomic>
 #include <boost/asio/dispatch.hpp>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/post.hpp>
@@ -11,7 +10,6 @@
 #include <boost/asio/write.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
-#include <atomic>
 #include <cstdio>
 #include <ctime>
 #include <future>
@@ -19,6 +17,7 @@
 #include <nlohmann/json.hpp>
 #include <random>
 #include <thread>
+#include <utility>  // before Asio (GCC 12 + Boost 1.74)
 #include <vector>
 
 namespace citypose::server {
@@ -48,15 +47,16 @@ bool ValidRequestId(std::string_view id) {
 std::string NewRequestId() {
   thread_local std::mt19937_64 rng{std::random_device{}()};
   char buffer[33];
-  std::snprintf(buffer, sizeof(buffer), "%016llx%016llx",
-                static_cast<unsigned long long>(rng()), static_cast<unsigned long long>(rng()));
+  std::snprintf(buffer, sizeof(buffer), "%016llx%016llx", static_cast<unsigned long long>(rng()),
+                static_cast<unsigned long long>(rng()));
   return buffer;
 }
 
 std::string UtcNow() {
   const auto now = std::chrono::system_clock::now();
   const std::time_t t = std::chrono::system_clock::to_time_t(now);
-  const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(now.time_since_epoch()) % 1000;
+  const auto ms =
+      std::chrono::duration_cast<std::chrono::milliseconds>(now.time_since_epoch()) % 1000;
   std::tm tm{};
   gmtime_r(&t, &tm);
   char buffer[96];
@@ -99,12 +99,12 @@ class Session : public std::enable_shared_from_this<Session> {
       return;
     }
     stream_.expires_after(options().idle_timeout);
-    stream_.async_read_some(buffer_.prepare(4096), [self = shared_from_this()](
-                                                       beast::error_code ec, size_t n) {
-      if (ec) return self->Close();
-      self->buffer_.commit(n);
-      self->ReadHeader();
-    });
+    stream_.async_read_some(buffer_.prepare(4096),
+                            [self = shared_from_this()](beast::error_code ec, size_t n) {
+                              if (ec) return self->Close();
+                              self->buffer_.commit(n);
+                              self->ReadHeader();
+                            });
   }
 
   void ReadHeader() {
@@ -112,16 +112,14 @@ class Session : public std::enable_shared_from_this<Session> {
     parser_->header_limit(static_cast<std::uint32_t>(options().max_header_bytes));
     parser_->body_limit(options().max_body_bytes);
     stream_.expires_after(options().header_timeout);
-    http::async_read_header(stream_, buffer_, *parser_,
-                            [self = shared_from_this()](beast::error_code ec, size_t) {
-                              self->OnHeader(ec);
-                            });
+    http::async_read_header(
+        stream_, buffer_, *parser_,
+        [self = shared_from_this()](beast::error_code ec, size_t) { self->OnHeader(ec); });
   }
 
   void OnHeader(beast::error_code ec) {
-    if (ec == http::error::end_of_stream || ec == beast::error::timeout ||
-        ec == net::error::eof || ec == net::error::connection_reset ||
-        ec == net::error::operation_aborted) {
+    if (ec == http::error::end_of_stream || ec == beast::error::timeout || ec == net::error::eof ||
+        ec == net::error::connection_reset || ec == net::error::operation_aborted) {
       return Close();
     }
     BeginRequest();
@@ -171,8 +169,9 @@ class Session : public std::enable_shared_from_this<Session> {
 
   void ReadBody() {
     stream_.expires_after(options().body_timeout);
-    http::async_read(stream_, buffer_, *parser_,
-                     [self = shared_from_this()](beast::error_code ec, size_t) { self->OnBody(ec); });
+    http::async_read(
+        stream_, buffer_, *parser_,
+        [self = shared_from_this()](beast::error_code ec, size_t) { self->OnBody(ec); });
   }
 
   void OnBody(beast::error_code ec) {
@@ -256,10 +255,9 @@ class Session : public std::enable_shared_from_this<Session> {
       fill_header(*res);
       res->content_length(response.body.size());
       bytes_out_ = 0;
-      http::async_write(stream_, *res,
-                        [self = shared_from_this(), res](beast::error_code ec, size_t) {
-                          self->OnWrite(ec);
-                        });
+      http::async_write(
+          stream_, *res,
+          [self = shared_from_this(), res](beast::error_code ec, size_t) { self->OnWrite(ec); });
       return;
     }
     auto res = std::make_shared<http::response<http::string_body>>();
@@ -267,9 +265,9 @@ class Session : public std::enable_shared_from_this<Session> {
     res->body() = std::move(response.body);
     res->prepare_payload();
     bytes_out_ = res->body().size();
-    http::async_write(stream_, *res, [self = shared_from_this(), res](beast::error_code ec, size_t) {
-      self->OnWrite(ec);
-    });
+    http::async_write(
+        stream_, *res,
+        [self = shared_from_this(), res](beast::error_code ec, size_t) { self->OnWrite(ec); });
   }
 
   void OnWrite(beast::error_code ec) {
@@ -295,19 +293,18 @@ class Session : public std::enable_shared_from_this<Session> {
     shared_->metrics->RecordRequest(route, head_.method.empty() ? "?" : head_.method, status,
                                     seconds);
     if (options().access_log) {
-      const std::string_view path = std::string_view(head_.target).substr(
-          0, std::string_view(head_.target).find('?'));  // queries carry locations: not logged
-      const nlohmann::json line = {{"time", UtcNow()},
-                                   {"requestId", head_.request_id},
-                                   {"remote", remote_},
-                                   {"method", head_.method},
-                                   {"route", route},
-                                   {"path", std::string(path.substr(0, 200))},
-                                   {"status", status},
-                                   {"bytesIn", bytes_in_},
-                                   {"bytesOut", bytes_out_},
-                                   {"durationMs", seconds * 1000.0},
-                                   {"userAgent", user_agent_}};
+      const std::string_view path =
+          std::string_view(head_.target)
+              .substr(
+                  0,
+                  std::string_view(head_.target).find('?'));  // queries carry locations: not logged
+      const nlohmann::json line = {
+          {"time", UtcNow()},        {"requestId", head_.request_id},
+          {"remote", remote_},       {"method", head_.method},
+          {"route", route},          {"path", std::string(path.substr(0, 200))},
+          {"status", status},        {"bytesIn", bytes_in_},
+          {"bytesOut", bytes_out_},  {"durationMs", seconds * 1000.0},
+          {"userAgent", user_agent_}};
       const std::string text =
           line.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
       std::lock_guard<std::mutex> lock(g_log_mutex);
@@ -375,10 +372,37 @@ struct HttpServer::Impl {
       if (ec == net::error::operation_aborted || !acceptor.is_open()) return;
       if (!ec) {
         shared.metrics->RecordConnection();
-        std::make_shared<Session>(std::move(socket), &shared)->Start();
+        if (static_cast<size_t>(
+                std::max<int64_t>(0, shared.service->counters().open_connections.load())) >=
+            shared.options.max_connections) {
+          RefuseConnection(std::move(socket));
+        } else {
+          std::make_shared<Session>(std::move(socket), &shared)->Start();
+        }
       }
       Accept();  // also after transient errors (e.g. EMFILE): keep serving the others
     });
+  }
+
+  // Over the connection cap: one non-blocking write of a canned 503 (it fits any socket buffer,
+  // so a client that never reads cannot hold the acceptor), then close.
+  void RefuseConnection(tcp::socket socket) {
+    shared.metrics->RecordRejectedConnection();
+    const std::string body = wire::WriteErrorJson(
+        wire::ApiError::Make(503, "UNAVAILABLE", "TOO_MANY_CONNECTIONS",
+                             "the server has " + std::to_string(shared.options.max_connections) +
+                                 " open connections; retry later"));
+    const std::string response =
+        "HTTP/1.1 503 Service Unavailable\r\nServer: citypose\r\n"
+        "Content-Type: application/json\r\nX-Request-Id: " +
+        NewRequestId() + "\r\nRetry-After: " + std::to_string(shared.options.retry_after_seconds) +
+        "\r\nConnection: close\r\nContent-Length: " + std::to_string(body.size()) + "\r\n\r\n" +
+        body;
+    beast::error_code ec;
+    socket.non_blocking(true, ec);
+    if (!ec) socket.write_some(net::buffer(response), ec);
+    socket.shutdown(tcp::socket::shutdown_send, ec);
+    socket.close(ec);
   }
 
   Shared shared;

@@ -24,7 +24,8 @@ using citypose::server::ServerOptions;
 namespace {
 
 void Log(const nlohmann::json& line) {
-  const std::string text = line.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
+  const std::string text =
+      line.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
   std::fwrite(text.data(), 1, text.size(), stderr);
 }
 
@@ -92,6 +93,8 @@ int main(int argc, char** argv) {
        "Retry-After of 503 answers")
       ("drain-seconds", po::value(&options.drain_seconds)->default_value(options.drain_seconds),
        "on SIGTERM/SIGINT: time in-flight requests get to finish")
+      ("max-connections", po::value(&options.max_connections)->default_value(options.max_connections),
+       "open connections; more are answered 503 and closed")
       ("max-buildings-radius-m", po::value(&options.max_buildings_radius_m)->default_value(options.max_buildings_radius_m),
        "largest radiusM of /v1/buildings")
       ("api-keys", po::value(&options.api_keys_file),
@@ -122,8 +125,9 @@ int main(int argc, char** argv) {
   if (options.io_threads < 1 || options.default_deadline_ms < 1 ||
       options.max_deadline_ms < options.default_deadline_ms || options.drain_seconds < 0 ||
       header_ms <= 0 || body_ms <= 0 || write_ms <= 0 || idle_ms <= 0) {
-    return Fail("invalid flags: thread counts, timeouts and deadlines must be positive, and "
-                "--max-deadline-ms >= --default-deadline-ms");
+    return Fail(
+        "invalid flags: thread counts, timeouts and deadlines must be positive, and "
+        "--max-deadline-ms >= --default-deadline-ms");
   }
 
   // SIGTERM/SIGINT are taken synchronously by sigwait below; blocking them before any thread
@@ -158,7 +162,8 @@ int main(int argc, char** argv) {
        {"buildings", map.buildings},
        {"facadeModel", facade_model},
        {"tiles", map.tiles},
-       {"seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - load_start).count()}});
+       {"seconds",
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - load_start).count()}});
 
   citypose::server::Metrics metrics;
   citypose::server::WorkerPool pool(options.workers, options.queue_capacity);
@@ -185,13 +190,14 @@ int main(int argc, char** argv) {
        {"signal", signal_number == SIGTERM ? "SIGTERM" : "SIGINT"},
        {"drainSeconds", options.drain_seconds}});
   const auto drain_start = std::chrono::steady_clock::now();
-  const bool drained = server.Shutdown(std::chrono::milliseconds(
-      static_cast<int64_t>(options.drain_seconds * 1000.0)));
+  const bool drained = server.Shutdown(
+      std::chrono::milliseconds(static_cast<int64_t>(options.drain_seconds * 1000.0)));
   // Workers may still be finishing cancelled jobs; their results post to the stopped I/O
   // context, which lives until `server` is destroyed after this.
   pool.Shutdown();
   Log({{"event", "stopped"},
        {"drained", drained},
-       {"seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - drain_start).count()}});
+       {"seconds",
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - drain_start).count()}});
   return 0;
 }

@@ -87,7 +87,8 @@ void Metrics::RecordRequest(std::string_view route, std::string_view method, int
   std::lock_guard<std::mutex> lock(mutex_);
   ++requests_[{std::string(route), std::string(method), code}];
   auto it = durations_.find(route);
-  if (it == durations_.end()) it = durations_.emplace(std::string(route), Histogram(kRequestBuckets)).first;
+  if (it == durations_.end())
+    it = durations_.emplace(std::string(route), Histogram(kRequestBuckets)).first;
   it->second.Observe(seconds);
 }
 
@@ -108,17 +109,25 @@ void Metrics::RecordConnection() {
   ++connections_;
 }
 
+void Metrics::RecordRejectedConnection() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  ++rejected_connections_;
+}
+
 std::string Metrics::Render(const MetricsSnapshot& s) const {
   std::string out;
   out.reserve(8192);
   Header(&out, "citypose_build_info", "gauge", "Build of the running server (value is always 1).");
   Sample(&out, "citypose_build_info",
          "version=\"" + EscapeLabel(CITYPOSE_VERSION) + "\",revision=\"" +
-             EscapeLabel(CITYPOSE_GIT_REVISION) + "\",compiler=\"" + EscapeLabel(__VERSION__) + "\"",
+             EscapeLabel(CITYPOSE_GIT_REVISION) + "\",compiler=\"" + EscapeLabel(__VERSION__) +
+             "\"",
          1);
-  Header(&out, "citypose_ready", "gauge", "1 when the map is loaded and the server is not draining.");
+  Header(&out, "citypose_ready", "gauge",
+         "1 when the map is loaded and the server is not draining.");
   Sample(&out, "citypose_ready", "", s.ready ? 1 : 0);
-  Header(&out, "citypose_draining", "gauge", "1 after SIGTERM/SIGINT, while in-flight work drains.");
+  Header(&out, "citypose_draining", "gauge",
+         "1 after SIGTERM/SIGINT, while in-flight work drains.");
   Sample(&out, "citypose_draining", "", s.draining ? 1 : 0);
   {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -127,8 +136,8 @@ std::string Metrics::Render(const MetricsSnapshot& s) const {
     for (const auto& [key, count] : requests_) {
       const auto& [route, method, code] = key;
       Sample(&out, "citypose_http_requests_total",
-             "route=\"" + EscapeLabel(route) + "\",method=\"" + EscapeLabel(method) +
-                 "\",code=\"" + std::to_string(code) + "\"",
+             "route=\"" + EscapeLabel(route) + "\",method=\"" + EscapeLabel(method) + "\",code=\"" +
+                 std::to_string(code) + "\"",
              static_cast<double>(count));
     }
     Header(&out, "citypose_http_request_duration_seconds", "histogram",
@@ -152,6 +161,10 @@ std::string Metrics::Render(const MetricsSnapshot& s) const {
     }
     Header(&out, "citypose_http_connections_total", "counter", "TCP connections accepted.");
     Sample(&out, "citypose_http_connections_total", "", static_cast<double>(connections_));
+    Header(&out, "citypose_http_connections_rejected_total", "counter",
+           "TCP connections refused with 503 over --max-connections.");
+    Sample(&out, "citypose_http_connections_rejected_total", "",
+           static_cast<double>(rejected_connections_));
   }
   Header(&out, "citypose_http_open_connections", "gauge", "TCP connections open now.");
   Sample(&out, "citypose_http_open_connections", "", s.open_connections);
@@ -160,17 +173,21 @@ std::string Metrics::Render(const MetricsSnapshot& s) const {
   Sample(&out, "citypose_http_inflight_requests", "", s.inflight_requests);
   Header(&out, "citypose_queue_depth", "gauge", "Localize jobs waiting for a worker.");
   Sample(&out, "citypose_queue_depth", "", s.queue_depth);
-  Header(&out, "citypose_queue_capacity", "gauge", "Jobs that may wait before 503 (--queue-capacity).");
+  Header(&out, "citypose_queue_capacity", "gauge",
+         "Jobs that may wait before 503 (--queue-capacity).");
   Sample(&out, "citypose_queue_capacity", "", s.queue_capacity);
   Header(&out, "citypose_workers", "gauge", "Estimator worker threads (--workers).");
   Sample(&out, "citypose_workers", "", s.workers);
   Header(&out, "citypose_workers_busy", "gauge", "Workers running a job now.");
   Sample(&out, "citypose_workers_busy", "", s.workers_busy);
-  Header(&out, "citypose_tile_cache_hits_total", "counter", "Tile cache lookups served from memory.");
+  Header(&out, "citypose_tile_cache_hits_total", "counter",
+         "Tile cache lookups served from memory.");
   Sample(&out, "citypose_tile_cache_hits_total", "", s.cache_hits);
-  Header(&out, "citypose_tile_cache_misses_total", "counter", "Tile cache lookups that loaded a tile.");
+  Header(&out, "citypose_tile_cache_misses_total", "counter",
+         "Tile cache lookups that loaded a tile.");
   Sample(&out, "citypose_tile_cache_misses_total", "", s.cache_misses);
-  Header(&out, "citypose_tile_cache_evictions_total", "counter", "Tiles evicted for the byte budget.");
+  Header(&out, "citypose_tile_cache_evictions_total", "counter",
+         "Tiles evicted for the byte budget.");
   Sample(&out, "citypose_tile_cache_evictions_total", "", s.cache_evictions);
   Header(&out, "citypose_tile_cache_bytes", "gauge", "Bytes held by cached tiles.");
   Sample(&out, "citypose_tile_cache_bytes", "", s.cache_bytes);

@@ -60,6 +60,7 @@ class Metrics {
   void RecordStage(std::string_view stage, double seconds);
   void RecordRejection(std::string_view reason);  // "queue_full", "draining"
   void RecordConnection();
+  void RecordRejectedConnection();  // over ServerOptions::max_connections
 
   std::string Render(const MetricsSnapshot& snapshot) const;
 
@@ -70,6 +71,7 @@ class Metrics {
   std::map<std::string, Histogram, std::less<>> stages_;     // by stage
   std::map<std::string, uint64_t> rejections_;
   uint64_t connections_ = 0;
+  uint64_t rejected_connections_ = 0;
 };
 
 // Escapes a label value for the text format.

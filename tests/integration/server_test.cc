@@ -3,8 +3,8 @@
 // checked with protobuf's own JSON parser), limits, keep-alive, load shedding, disconnects and
 // the graceful drain.
 
-#include <google/protobuf/util/json_util.h>
 #include <gmock/gmock.h>
+#include <google/protobuf/util/json_util.h>
 #include <gtest/gtest.h>
 
 #include <condition_variable>
@@ -16,8 +16,8 @@
 
 #include "citypose/v1/localize.pb.h"
 #include "core/map/map_pack.h"
-#include "proto/map_file.h"
 #include "proto/localize_codec.h"
+#include "proto/map_file.h"
 #include "server/city_map_backend.h"
 #include "server/http_server.h"
 #include "server/service.h"
@@ -27,13 +27,13 @@
 namespace citypose::server {
 namespace {
 
-using ::testing::HasSubstr;
 using citypose::testing::BuildRequest;
 using citypose::testing::Fetch;
 using citypose::testing::FormPart;
 using citypose::testing::Headers;
 using citypose::testing::HttpConnection;
 using citypose::testing::HttpReply;
+using ::testing::HasSubstr;
 using json = nlohmann::json;
 using namespace std::chrono_literals;
 
@@ -276,8 +276,8 @@ TEST_F(ServerTest, HealthReadinessMetricsMapAndBuildings) {
               "INVALID_ARGUMENT", "FIELD_OUT_OF_RANGE", "radiusM");
   ExpectError(Fetch(port_, "GET", "/v1/buildings?lat=abc&lon=8.0"), 400, "INVALID_ARGUMENT",
               "INVALID_TYPE", "lat");
-  ExpectError(Fetch(port_, "GET", "/v1/buildings?lat=48.85&lon=2.35"), 400,
-              "FAILED_PRECONDITION", "NO_MAP_COVERAGE", "lat");
+  ExpectError(Fetch(port_, "GET", "/v1/buildings?lat=48.85&lon=2.35"), 400, "FAILED_PRECONDITION",
+              "NO_MAP_COVERAGE", "lat");
 
   // A localize first, so that the metrics have something to count.
   v1::LocalizeResponse response;
@@ -285,9 +285,10 @@ TEST_F(ServerTest, HealthReadinessMetricsMapAndBuildings) {
   // A request is counted when its response has been written, which can be just after the
   // client has read it: poll briefly instead of racing the server's write completion.
   auto metrics = Fetch(port_, "GET", "/metrics");
-  for (int attempt = 0; attempt < 100 && metrics &&
-                        metrics->body.find("route=\"/v1/localize\",method=\"POST\",code=\"200\"} 1") ==
-                            std::string::npos;
+  for (int attempt = 0;
+       attempt < 100 && metrics &&
+       metrics->body.find("route=\"/v1/localize\",method=\"POST\",code=\"200\"} 1") ==
+           std::string::npos;
        ++attempt) {
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
     metrics = Fetch(port_, "GET", "/metrics");
@@ -295,11 +296,21 @@ TEST_F(ServerTest, HealthReadinessMetricsMapAndBuildings) {
   ASSERT_TRUE(metrics);
   EXPECT_EQ(metrics->status, 200);
   EXPECT_THAT(metrics->Header("Content-Type"), HasSubstr("text/plain; version=0.0.4"));
-  EXPECT_THAT(metrics->body, HasSubstr("citypose_http_requests_total{route=\"/healthz\",method=\"GET\",code=\"200\"} 1"));
-  EXPECT_THAT(metrics->body, HasSubstr("citypose_http_requests_total{route=\"/v1/localize\",method=\"POST\",code=\"200\"} 1"));
-  EXPECT_THAT(metrics->body, HasSubstr("citypose_http_request_duration_seconds_bucket{route=\"/v1/localize\",le=\"+Inf\"} 1"));
-  EXPECT_THAT(metrics->body, HasSubstr("citypose_estimator_stage_duration_seconds_count{stage=\"decode\"} 1"));
-  EXPECT_THAT(metrics->body, HasSubstr("citypose_estimator_stage_duration_seconds_count{stage=\"queue\"} 1"));
+  EXPECT_THAT(
+      metrics->body,
+      HasSubstr("citypose_http_requests_total{route=\"/healthz\",method=\"GET\",code=\"200\"} 1"));
+  EXPECT_THAT(
+      metrics->body,
+      HasSubstr(
+          "citypose_http_requests_total{route=\"/v1/localize\",method=\"POST\",code=\"200\"} 1"));
+  EXPECT_THAT(
+      metrics->body,
+      HasSubstr(
+          "citypose_http_request_duration_seconds_bucket{route=\"/v1/localize\",le=\"+Inf\"} 1"));
+  EXPECT_THAT(metrics->body,
+              HasSubstr("citypose_estimator_stage_duration_seconds_count{stage=\"decode\"} 1"));
+  EXPECT_THAT(metrics->body,
+              HasSubstr("citypose_estimator_stage_duration_seconds_count{stage=\"queue\"} 1"));
   EXPECT_THAT(metrics->body, HasSubstr("citypose_queue_depth 0"));
   EXPECT_THAT(metrics->body, HasSubstr("citypose_tile_cache_misses_total"));
   EXPECT_THAT(metrics->body, HasSubstr("citypose_build_info{version=\"0.1.0\""));
@@ -353,7 +364,8 @@ TEST_F(ServerTest, LocalizeWithMultipart) {
               "REQUIRED_FIELD_MISSING", "image");
   ExpectError(post({{"image", "p.jpg", "image/jpeg", Photo()}}), 400, "INVALID_ARGUMENT",
               "REQUIRED_FIELD_MISSING", "request");
-  ExpectError(post({{"request", "", "", request.dump()}, {"image", "", "", Photo()},
+  ExpectError(post({{"request", "", "", request.dump()},
+                    {"image", "", "", Photo()},
                     {"extra", "", "", "x"}}),
               400, "INVALID_ARGUMENT", "UNKNOWN_FIELD", "extra");
   ExpectError(post({{"request", "", "", JsonBody()}, {"image", "", "", Photo()}}), 400,
@@ -370,8 +382,8 @@ TEST_F(ServerTest, EveryErrorRowHasItsCodeAndBody) {
   Start();
   // 400 INVALID_ARGUMENT: bad JSON, missing / out-of-range fields, NaN, undecodable image.
   ExpectError(PostJson("{\"sensor\": "), 400, "INVALID_ARGUMENT", "INVALID_JSON");
-  ExpectError(PostJson(JsonBody(Request(91.0, 8.0))), 400, "INVALID_ARGUMENT",
-              "FIELD_OUT_OF_RANGE", "sensor.latitude");
+  ExpectError(PostJson(JsonBody(Request(91.0, 8.0))), 400, "INVALID_ARGUMENT", "FIELD_OUT_OF_RANGE",
+              "sensor.latitude");
   json no_sensor = Request();
   no_sensor.erase("sensor");
   ExpectError(PostJson(JsonBody(no_sensor)), 400, "INVALID_ARGUMENT", "REQUIRED_FIELD_MISSING",
@@ -426,9 +438,8 @@ TEST_F(ServerTest, EveryErrorRowHasItsCodeAndBody) {
   {
     HttpConnection connection;
     ASSERT_TRUE(connection.Connect(port_));
-    ASSERT_TRUE(connection.Send(BuildRequest("POST", "/v1/localize",
-                                             {{"Content-Type", "application/json"}}, "",
-                                             size_t{100} << 20)));
+    ASSERT_TRUE(connection.Send(BuildRequest(
+        "POST", "/v1/localize", {{"Content-Type", "application/json"}}, "", size_t{100} << 20)));
     auto reply = connection.Read(5000);
     ExpectError(reply, 413, "INVALID_ARGUMENT", "BODY_TOO_LARGE");
     EXPECT_EQ(reply->Header("Connection"), "close");
@@ -521,8 +532,8 @@ TEST_F(ServerTest, ExpectContinueAndKeepAlive) {
   EXPECT_EQ(head->status, 200);
   EXPECT_EQ(head->Header("Content-Type"), "application/json");
   EXPECT_GT(std::stoul(head->Header("Content-Length")), 10u);
-  ASSERT_TRUE(connection.Send(BuildRequest("POST", "/v1/localize",
-                                           {{"Content-Type", "application/json"}}, body)));
+  ASSERT_TRUE(connection.Send(
+      BuildRequest("POST", "/v1/localize", {{"Content-Type", "application/json"}}, body)));
   ExpectLocalized(connection.Read(), &response);
 
   // Refused from its headers: no "100 Continue", just the answer.
@@ -532,6 +543,47 @@ TEST_F(ServerTest, ExpectContinueAndKeepAlive) {
       "POST", "/v1/localize", {{"Content-Type", "application/json"}, {"Expect", "100-continue"}},
       "", size_t{50} << 20)));
   ExpectError(refused.Read(5000), 413, "INVALID_ARGUMENT", "BODY_TOO_LARGE");
+}
+
+// Over --max-connections a new connection gets 503 TOO_MANY_CONNECTIONS and is closed; the
+// open ones keep working, and once one closes a newcomer is served again.
+TEST_F(ServerTest, ConnectionCapRefusesTheExtraOnesOnly) {
+  options_.max_connections = 2;
+  Start();
+  HttpConnection a, b, extra;
+  ASSERT_TRUE(a.Connect(port_));
+  ASSERT_TRUE(b.Connect(port_));
+  ASSERT_TRUE(a.Send(BuildRequest("GET", "/healthz", {}, "")));
+  auto first = a.Read(5000);  // a is surely counted before the next connect
+  ASSERT_TRUE(first);
+  EXPECT_EQ(first->status, 200);
+  ASSERT_TRUE(b.Send(BuildRequest("GET", "/healthz", {}, "")));
+  ASSERT_TRUE(b.Read(5000));
+  ASSERT_TRUE(extra.Connect(port_));
+  ExpectError(extra.Read(5000), 503, "UNAVAILABLE", "TOO_MANY_CONNECTIONS");
+  EXPECT_TRUE(extra.WaitForClose(3000));
+  // The two open connections are unaffected.
+  ASSERT_TRUE(a.Send(BuildRequest("GET", "/v1/map", {}, "")));
+  auto map = a.Read(5000);
+  ASSERT_TRUE(map);
+  EXPECT_EQ(map->status, 200);
+  // One leaves: a newcomer is served (the server notices the close asynchronously).
+  b.Close();
+  bool served = false;
+  for (int attempt = 0; attempt < 50 && !served; ++attempt) {
+    HttpConnection late;
+    if (!late.Connect(port_) || !late.Send(BuildRequest("GET", "/healthz", {}, ""))) continue;
+    auto reply = late.Read(5000);
+    served = reply && reply->status == 200;
+    if (!served) std::this_thread::sleep_for(50ms);
+  }
+  EXPECT_TRUE(served);
+  // Over the connection that stayed open (a new one could meet the cap again).
+  ASSERT_TRUE(a.Send(BuildRequest("GET", "/metrics", {}, "")));
+  auto metrics = a.Read(5000);
+  ASSERT_TRUE(metrics);
+  EXPECT_THAT(metrics->body,
+              ::testing::ContainsRegex("citypose_http_connections_rejected_total [1-9]"));
 }
 
 TEST_F(ServerTest, TimeoutsCloseStalledConnections) {
@@ -551,8 +603,8 @@ TEST_F(ServerTest, TimeoutsCloseStalledConnections) {
   // Slow body: headers complete, the body stalls.
   HttpConnection slow_body;
   ASSERT_TRUE(slow_body.Connect(port_));
-  ASSERT_TRUE(slow_body.Send(BuildRequest("POST", "/v1/localize",
-                                          {{"Content-Type", "application/json"}}, "", 1000)));
+  ASSERT_TRUE(slow_body.Send(
+      BuildRequest("POST", "/v1/localize", {{"Content-Type", "application/json"}}, "", 1000)));
   ASSERT_TRUE(slow_body.Send("{\"sensor\":"));
   EXPECT_TRUE(slow_body.WaitForClose(3000));
   // A keep-alive connection that goes quiet after a request is closed after the idle time.
@@ -589,7 +641,8 @@ TEST_F(ServerTest, QueueFullAnswers503WhileAcceptedRequestsSucceed) {
     ExpectLocalized(f.get(), &response);
   }
   auto metrics = Fetch(port_, "GET", "/metrics");
-  EXPECT_THAT(metrics->body, HasSubstr("citypose_rejected_requests_total{reason=\"queue_full\"} 3"));
+  EXPECT_THAT(metrics->body,
+              HasSubstr("citypose_rejected_requests_total{reason=\"queue_full\"} 3"));
   EXPECT_THAT(metrics->body, HasSubstr("code=\"503\"} 3"));
 }
 
@@ -599,9 +652,8 @@ TEST_F(ServerTest, ClientThatHangsUpMidUploadCostsNothing) {
   for (int i = 0; i < 5; ++i) {
     HttpConnection connection;
     ASSERT_TRUE(connection.Connect(port_));
-    ASSERT_TRUE(connection.Send(BuildRequest("POST", "/v1/localize",
-                                             {{"Content-Type", "application/json"}}, "",
-                                             body.size())));
+    ASSERT_TRUE(connection.Send(BuildRequest(
+        "POST", "/v1/localize", {{"Content-Type", "application/json"}}, "", body.size())));
     ASSERT_TRUE(connection.Send(body.substr(0, body.size() / 3)));
     connection.Close();
   }
@@ -644,8 +696,8 @@ TEST_F(ServerTest, ShutdownDrainsInFlightRequests) {
   HttpConnection slow;
   ASSERT_TRUE(slow.Connect(port_));
   const std::string body = JsonBody();
-  ASSERT_TRUE(slow.Send(BuildRequest("POST", "/v1/localize",
-                                     {{"Content-Type", "application/json"}}, "", body.size())));
+  ASSERT_TRUE(slow.Send(BuildRequest("POST", "/v1/localize", {{"Content-Type", "application/json"}},
+                                     "", body.size())));
   ASSERT_TRUE(slow.Send(body.substr(0, 100)));
   std::this_thread::sleep_for(100ms);
 
