@@ -10,6 +10,7 @@
 #include <opencv2/imgproc.hpp>
 #include <tuple>
 
+#include "core/geo/planar.h"
 #include "core/geo/rotation.h"
 
 namespace citypose {
@@ -302,12 +303,7 @@ StatusOr<TranslationEstimate> EstimateTranslation(
                         (IntersectRaySegment(apex, right, f.a, f.b, &t, &front) && t >= 0.0);
       if (!keep) continue;
       subset.push_back(f);
-      // Distance from the sensor position to the façade segment.
-      const Eigen::Vector2d ab = f.b - f.a;
-      const double len2 = ab.squaredNorm();
-      const double u =
-          len2 > 0.0 ? std::clamp((sensor_position - f.a).dot(ab) / len2, 0.0, 1.0) : 0.0;
-      if ((f.a + u * ab - sensor_position).norm() <= near_reach) near_subset.push_back(f);
+      if (PointSegmentDistance(sensor_position, f.a, f.b) <= near_reach) near_subset.push_back(f);
     }
     est.counters["screenedFacades"] = static_cast<double>(near_subset.size());
     StatusOr<FacadeIndex> near_built = FacadeIndex::Build(near_subset);

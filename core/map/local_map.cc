@@ -5,6 +5,7 @@
 #include <numbers>
 #include <utility>
 
+#include "core/geo/planar.h"
 #include "core/map/enu_projector.h"
 
 namespace citypose {
@@ -66,14 +67,6 @@ size_t SimplifyRing(Ring2d* ring, double min_edge, double max_turn) {
   return before - ring->size();
 }
 
-double DistanceToSegment(const Eigen::Vector2d& p, const Eigen::Vector2d& a,
-                         const Eigen::Vector2d& b) {
-  const Eigen::Vector2d e = b - a;
-  const double len2 = e.squaredNorm();
-  const double u = len2 > 0.0 ? std::clamp((p - a).dot(e) / len2, 0.0, 1.0) : 0.0;
-  return (a + u * e - p).norm();
-}
-
 }  // namespace
 
 bool LocalMapOptions::IsValid(std::string* why) const {
@@ -115,7 +108,7 @@ double DistanceToFootprint(const Eigen::Vector2d& point, const std::vector<Ring2
     for (size_t i = 0; i < n; ++i) {
       const Eigen::Vector2d& a = ring[i];
       const Eigen::Vector2d& b = ring[(i + 1) % n];
-      nearest = std::min(nearest, DistanceToSegment(point, a, b));
+      nearest = std::min(nearest, PointSegmentDistance(point, a, b));
       if ((a.y() > point.y()) != (b.y() > point.y()) &&
           point.x() < a.x() + (point.y() - a.y()) * (b.x() - a.x()) / (b.y() - a.y())) {
         inside = !inside;

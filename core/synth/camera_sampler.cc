@@ -6,6 +6,7 @@
 #include <numbers>
 #include <vector>
 
+#include "core/geo/planar.h"
 #include "core/synth/random.h"
 
 namespace citypose {

@@ -5,6 +5,8 @@
 #include <limits>
 #include <utility>
 
+#include "core/geo/planar.h"
+
 namespace citypose {
 namespace {
 
@@ -30,15 +32,6 @@ std::vector<Eigen::Vector2d> CleanRing(const std::vector<Eigen::Vector2d>& ring)
 }
 
 }  // namespace
-
-double PointSegmentDistance(const Eigen::Vector2d& p, const Eigen::Vector2d& a,
-                            const Eigen::Vector2d& b) {
-  const Eigen::Vector2d ab = b - a;
-  const double len2 = ab.squaredNorm();
-  double t = len2 > 0 ? (p - a).dot(ab) / len2 : 0.0;
-  t = std::clamp(t, 0.0, 1.0);
-  return (a + t * ab - p).norm();
-}
 
 bool PointInRings(const std::vector<std::vector<Eigen::Vector2d>>& rings,
                   const Eigen::Vector2d& p) {

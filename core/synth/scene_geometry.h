@@ -67,8 +67,5 @@ class SceneGeometry {
 
 // Point in polygon (even-odd over all rings), ENU metres.
 bool PointInRings(const std::vector<std::vector<Eigen::Vector2d>>& rings, const Eigen::Vector2d& p);
-// Distance from p to segment ab.
-double PointSegmentDistance(const Eigen::Vector2d& p, const Eigen::Vector2d& a,
-                            const Eigen::Vector2d& b);
 
 }  // namespace citypose

@@ -10,6 +10,7 @@
 #include <optional>
 #include <utility>
 
+#include "core/geo/planar.h"
 #include "core/synth/random.h"
 
 namespace citypose {

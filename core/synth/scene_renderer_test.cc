@@ -8,6 +8,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "core/geo/planar.h"
 #include "core/geo/rotation.h"
 #include "core/synth/camera_sampler.h"
 #include "core/synth/osm_scene_loader.h"
