@@ -16,6 +16,7 @@
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <random>
+#include <sstream>
 #include <thread>
 #include <utility>  // before Asio (GCC 12 + Boost 1.74)
 #include <vector>
@@ -50,6 +51,19 @@ std::string NewRequestId() {
   std::snprintf(buffer, sizeof(buffer), "%016llx%016llx", static_cast<unsigned long long>(rng()),
                 static_cast<unsigned long long>(rng()));
   return buffer;
+}
+
+// Status line and headers of `response` on a Beast message (any body type).
+template <class Message>
+void FillHeader(const HttpResponse& response, const std::string& request_id, bool close,
+                Message* res) {
+  res->version(11);
+  res->result(static_cast<unsigned>(response.status));
+  res->set(http::field::server, "citypose");
+  res->set(http::field::content_type, response.content_type);
+  res->set("X-Request-Id", request_id);
+  for (const auto& [name, value] : response.headers) res->set(name, value);
+  res->keep_alive(!close);
 }
 
 std::string UtcNow() {
@@ -239,20 +253,11 @@ class Session : public std::enable_shared_from_this<Session> {
     }
     close_after_write_ = response.close || !keep_alive_ || shared_->service->draining();
     status_ = response.status;
-    const auto fill_header = [&](auto& res) {
-      res.version(11);
-      res.result(static_cast<unsigned>(response.status));
-      res.set(http::field::server, "citypose");
-      res.set(http::field::content_type, response.content_type);
-      res.set("X-Request-Id", head_.request_id);
-      for (const auto& [name, value] : response.headers) res.set(name, value);
-      res.keep_alive(!close_after_write_);
-    };
     stream_.expires_after(options().write_timeout);
     if (head_.method == "HEAD") {
       // The GET response's header with its Content-Length, and no body.
       auto res = std::make_shared<http::response<http::empty_body>>();
-      fill_header(*res);
+      FillHeader(response, head_.request_id, close_after_write_, res.get());
       res->content_length(response.body.size());
       bytes_out_ = 0;
       http::async_write(
@@ -261,7 +266,7 @@ class Session : public std::enable_shared_from_this<Session> {
       return;
     }
     auto res = std::make_shared<http::response<http::string_body>>();
-    fill_header(*res);
+    FillHeader(response, head_.request_id, close_after_write_, res.get());
     res->body() = std::move(response.body);
     res->prepare_payload();
     bytes_out_ = res->body().size();
@@ -388,16 +393,17 @@ struct HttpServer::Impl {
   // so a client that never reads cannot hold the acceptor), then close.
   void RefuseConnection(tcp::socket socket) {
     shared.metrics->RecordRejectedConnection();
-    const std::string body = wire::WriteErrorJson(
-        wire::ApiError::Make(503, "UNAVAILABLE", "TOO_MANY_CONNECTIONS",
-                             "the server has " + std::to_string(shared.options.max_connections) +
-                                 " open connections; retry later"));
-    const std::string response =
-        "HTTP/1.1 503 Service Unavailable\r\nServer: citypose\r\n"
-        "Content-Type: application/json\r\nX-Request-Id: " +
-        NewRequestId() + "\r\nRetry-After: " + std::to_string(shared.options.retry_after_seconds) +
-        "\r\nConnection: close\r\nContent-Length: " + std::to_string(body.size()) + "\r\n\r\n" +
-        body;
+    const HttpResponse refusal = shared.service->ErrorResponse(wire::ApiError::Make(
+        503, "UNAVAILABLE", "TOO_MANY_CONNECTIONS",
+        "the server has " + std::to_string(shared.options.max_connections) +
+            " open connections; retry later"));
+    http::response<http::string_body> res;
+    FillHeader(refusal, NewRequestId(), /*close=*/true, &res);
+    res.body() = refusal.body;
+    res.prepare_payload();
+    std::ostringstream bytes;
+    bytes << res;
+    const std::string response = bytes.str();
     beast::error_code ec;
     socket.non_blocking(true, ec);
     if (!ec) socket.write_some(net::buffer(response), ec);
