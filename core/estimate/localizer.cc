@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <numbers>
 #include <utility>
 
 #include "core/estimate/facade_ray_cast.h"
@@ -61,6 +62,22 @@ LocalizeResult SensorOnlyResult(const LocalizeQuery& query) {
 
 bool LocalizerOptions::IsValid(std::string* error) const {
   if (!lines.IsValid(error) || !orientation.IsValid(error) || !translation.IsValid(error)) {
+    return false;
+  }
+  if (!(orientation_viewpoint_radius_m >= 0.0 && orientation_viewpoint_radius_m <= 100.0)) {
+    if (error != nullptr) *error = "orientation_viewpoint_radius_m must be in [0, 100]";
+    return false;
+  }
+  if (orientation_viewpoints < 1 || orientation_viewpoints > 32) {
+    if (error != nullptr) *error = "orientation_viewpoints must be in [1, 32]";
+    return false;
+  }
+  if (!(default_heading_accuracy_deg >= 0.0 && default_heading_accuracy_deg <= 180.0) ||
+      !(min_heading_accuracy_deg > 0.0 && min_heading_accuracy_deg <= 180.0)) {
+    if (error != nullptr) {
+      *error =
+          "default_heading_accuracy_deg must be in [0, 180], min_heading_accuracy_deg in (0, 180]";
+    }
     return false;
   }
   if (!(map_radius_m > 0.0 && map_radius_m <= 2000.0)) {
@@ -144,12 +161,26 @@ StatusOr<LocalizeResult> Localize(const LocalizeQuery& query, const CityMap& map
   if (Status status = clock.CheckBudget("orientation"); !status.ok()) return status;
   FacadeRayCastOptions cast_options;
   cast_options.max_distance_m = options.map_radius_m;
-  const FacadeRayCast cast =
-      local->facades.empty()
-          ? FacadeRayCast()
-          : MakeFacadeRayCast(*local, {0.0, 0.0, query.sensor.height_above_ground_m}, cast_options);
+  std::vector<FacadeRayCast> casts;
+  if (!local->facades.empty()) {
+    const double z = query.sensor.height_above_ground_m;
+    casts.push_back(MakeFacadeRayCast(*local, {0.0, 0.0, z}, cast_options));
+    const int ring =
+        options.orientation_viewpoint_radius_m > 0.0 ? options.orientation_viewpoints : 0;
+    for (int k = 0; k < ring; ++k) {
+      const double a = 2.0 * std::numbers::pi * k / ring;
+      const double r = options.orientation_viewpoint_radius_m;
+      casts.push_back(
+          MakeFacadeRayCast(*local, {r * std::cos(a), r * std::sin(a), z}, cast_options));
+    }
+  }
+  OrientationOptions orientation_options = options.orientation;
+  orientation_options.yaw.heading_prior_sigma_deg =
+      query.sensor.heading_accuracy_deg.has_value()
+          ? std::max(*query.sensor.heading_accuracy_deg, options.min_heading_accuracy_deg)
+          : options.default_heading_accuracy_deg;
   StatusOr<OrientationEstimate> orientation = EstimateOrientation(
-      *segments, query.camera, query.sensor.world_from_cam, cast, options.orientation);
+      *segments, query.camera, query.sensor.world_from_cam, casts, orientation_options);
   if (!orientation.ok()) return orientation.status();
   for (const auto& [stage, ms] : orientation->timings_ms) result.timings_ms.emplace_back(stage, ms);
   clock.Restart();
@@ -177,10 +208,10 @@ StatusOr<LocalizeResult> Localize(const LocalizeQuery& query, const CityMap& map
   clock.Mark("segmentation");
   if (Status status = clock.CheckBudget("translation"); !status.ok()) return status;
   const auto budget = [&clock](const char* stage) { return clock.CheckBudget(stage); };
-  StatusOr<TranslationEstimate> translation = EstimateTranslation(
-      query.image, *probability, query.camera, result.world_from_cam,
-      query.sensor.height_above_ground_m, Eigen::Vector2d::Zero(), *local, options.translation,
-      budget);
+  StatusOr<TranslationEstimate> translation =
+      EstimateTranslation(query.image, *probability, query.camera, result.world_from_cam,
+                          query.sensor.height_above_ground_m, Eigen::Vector2d::Zero(), *local,
+                          options.translation, budget);
   if (!translation.ok()) return translation.status();
   for (const auto& [stage, ms] : translation->timings_ms) result.timings_ms.emplace_back(stage, ms);
   clock.Restart();
@@ -195,8 +226,8 @@ StatusOr<LocalizeResult> Localize(const LocalizeQuery& query, const CityMap& map
     result.status = LocalizeStatus::kLocalized;
     // The ENU frame at the new position differs from the sensor's by the meridian convergence
     // over < 30 m (~1e-5 deg): the rotation carries over unchanged.
-    const Wgs84Point p = local->frame.Wgs84FromEnu(
-        {translation->position.x(), translation->position.y(), 0.0});
+    const Wgs84Point p =
+        local->frame.Wgs84FromEnu({translation->position.x(), translation->position.y(), 0.0});
     result.position = {p.lat, p.lon};
     result.world_from_cam = translation->world_from_cam;
   }

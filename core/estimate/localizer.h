@@ -27,6 +27,21 @@ struct LocalizerOptions {
   // Radius of the map neighbourhood queried around the sensor position (façades for the yaw,
   // corners for the translation). The sensor can be 16 m off and façades are seen from 100 m+.
   double map_radius_m = 150.0;
+  // The yaw stage assigns line segments to the façades visible from the sensor position; a GPS
+  // fix metres off (behind a corner, inside a footprint) offers the wrong ones, and the
+  // consensus then locks onto a heading 20-40 degrees off (Heidelberg: 4 of 100 scenes; from
+  // the true position all four were within 2 degrees). The façades are also cast from
+  // orientation_viewpoints points on a circle of this radius around the sensor position (0: the
+  // sensor position only), so a segment may lie on any façade one of them sees. 6 m and 3
+  // points: Heidelberg (200 scenes) rotation worse than the sensor 12 -> 4.5 %, Lower East Side
+  // (300) 1.3 -> 0.7 %, for about 2.5 ms more in the yaw stage; 8 m or 6 points were no better.
+  double orientation_viewpoint_radius_m = 6.0;
+  int orientation_viewpoints = 3;
+  // The heading prior of the yaw stage (YawOptions::heading_prior_sigma_deg): the request's
+  // headingAccuracyDeg, not below min_heading_accuracy_deg (phones report optimistic figures),
+  // or default_heading_accuracy_deg when the request has none (0: no prior then).
+  double default_heading_accuracy_deg = 15.0;
+  double min_heading_accuracy_deg = 5.0;
   // The translation stage (issue 6). It needs p(façade) for the photo: without a provider (no
   // classifier configured) a kPose request keeps the sensor position and says so.
   TranslationOptions translation;

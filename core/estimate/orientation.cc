@@ -362,6 +362,16 @@ StatusOr<OrientationEstimate> EstimateOrientation(const std::vector<LineSegment>
                                                   const Eigen::Matrix3d& sensor_world_from_cam,
                                                   const FacadeRayCast& cast,
                                                   const OrientationOptions& options) {
+  std::vector<FacadeRayCast> casts;
+  if (cast) casts.push_back(cast);
+  return EstimateOrientation(segments, camera, sensor_world_from_cam, casts, options);
+}
+
+StatusOr<OrientationEstimate> EstimateOrientation(const std::vector<LineSegment>& segments,
+                                                  const PinholeCamera& camera,
+                                                  const Eigen::Matrix3d& sensor_world_from_cam,
+                                                  const std::vector<FacadeRayCast>& casts,
+                                                  const OrientationOptions& options) {
   std::string error;
   if (!options.IsValid(&error)) return InvalidArgumentError(error);
   OrientationEstimate result;
@@ -379,10 +389,10 @@ StatusOr<OrientationEstimate> EstimateOrientation(const std::vector<LineSegment>
   result.world_from_cam = world_from_cam_v;
 
   std::string yaw_message;
-  if (cast) {
+  if (!casts.empty()) {
     start = Clock::now();
     StatusOr<YawEstimate> yaw =
-        EstimateYawFromFacades(segments, camera, world_from_cam_v, cast, options.yaw);
+        EstimateYawFromFacades(segments, camera, world_from_cam_v, casts, options.yaw);
     if (!yaw.ok()) return yaw.status();
     result.timings_ms.emplace_back("yaw", MsSince(start));
     result.yaw = std::move(yaw).value();

@@ -102,6 +102,12 @@ StatusOr<OrientationEstimate> EstimateOrientation(const std::vector<LineSegment>
                                                   const Eigen::Matrix3d& sensor_world_from_cam,
                                                   const FacadeRayCast& cast,
                                                   const OrientationOptions& options);
+// The same with façade ray casts from several viewpoints (EstimateYawFromFacades); none: no map.
+StatusOr<OrientationEstimate> EstimateOrientation(const std::vector<LineSegment>& segments,
+                                                  const PinholeCamera& camera,
+                                                  const Eigen::Matrix3d& sensor_world_from_cam,
+                                                  const std::vector<FacadeRayCast>& casts,
+                                                  const OrientationOptions& options);
 
 // The joint refinement alone (for callers that ran the two stages themselves): refines
 // *world_from_cam (the two-stage result, RotationZ(yaw.correction_rad) * R_v) on the vertical

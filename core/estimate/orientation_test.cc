@@ -229,6 +229,72 @@ TEST(YawFromFacadesTest, MapFreeCoreRecoversYaw) {
   EXPECT_LT(RotationAngleBetweenDeg(yaw->world_from_cam, pose.world_from_cam), 0.01);
 }
 
+Eigen::Vector2d Rotated(const Eigen::Vector2d& v, double deg) {
+  const double c = std::cos(DegToRad(deg));
+  const double s = std::sin(DegToRad(deg));
+  return {c * v.x() - s * v.y(), s * v.x() + c * v.y()};
+}
+
+TEST(YawFromFacadesTest, HeadingPriorPicksBetweenEquallyGoodAssignments) {
+  // Every line may lie on the canyon's walls or on the same walls turned by 30 degrees (a map
+  // with two street grids in view): two exact consensuses, 30 degrees apart. The compass must
+  // decide, whichever of the two it is nearer to.
+  const CameraPose pose = TruePose();
+  const std::vector<LineSegment> segments = SceneSegments(pose, Camera());
+  std::vector<Eigen::Vector2d> walls;
+  for (const Wall& w : Canyon()) {
+    walls.push_back(w.normal());
+    walls.push_back(Rotated(w.normal(), 30.0));
+  }
+  YawOptions options;
+  options.heading_prior_sigma_deg = 10.0;
+  // Sensor 8 deg off the truth: the true assignment (correction -8) beats the turned one (+22).
+  // Sensor 24 deg off: the turned one (correction +6) is nearer and wins, as a prior should.
+  for (const auto& [sensor_error_deg, expected_correction_deg] :
+       {std::pair{8.0, -8.0}, std::pair{24.0, 6.0}}) {
+    const Eigen::Matrix3d r_v = RotationZ(DegToRad(sensor_error_deg)) * pose.world_from_cam;
+    const std::vector<HorizontalLine> lines = HorizontalLines(segments, Camera(), r_v, options);
+    const std::vector<std::vector<Eigen::Vector2d>> normals(lines.size(), walls);
+    StatusOr<YawEstimate> yaw = SolveYaw(lines, normals, r_v, options);
+    ASSERT_TRUE(yaw.ok()) << yaw.status().ToString();
+    ASSERT_TRUE(yaw->found) << yaw->reason;
+    EXPECT_NEAR(RadToDeg(yaw->correction_rad), expected_correction_deg, 0.01)
+        << "sensor " << sensor_error_deg << " deg off";
+    ASSERT_GE(yaw->peaks.size(), 2u);
+    EXPECT_LT(yaw->peaks[1].prior, yaw->peaks[0].prior);
+  }
+}
+
+TEST(YawFromFacadesTest, ViewpointsAroundTheSensorOfferTheFacadesItReallySees) {
+  // From a wrong sensor position the map shows walls turned by 30 degrees. Alone, that view
+  // locks the yaw 30 degrees off; with a second viewpoint that sees the real walls, the line
+  // consensus ties and the compass (4 deg off) picks the real walls.
+  const CameraPose pose = TruePose();
+  const std::vector<LineSegment> segments = SceneSegments(pose, Camera());
+  const FacadeRayCast right = CanyonCaster();
+  const FacadeRayCast wrong = [right](const Eigen::Vector3d& ray) {
+    const Eigen::Vector2d h = Rotated(ray.head<2>(), -30.0);
+    const std::optional<Eigen::Vector2d> n = right({h.x(), h.y(), ray.z()});
+    return n.has_value() ? std::optional<Eigen::Vector2d>(Rotated(*n, 30.0)) : std::nullopt;
+  };
+  YawOptions options;
+  options.heading_prior_sigma_deg = 15.0;
+  const Eigen::Matrix3d r_v = RotationZ(DegToRad(4.0)) * pose.world_from_cam;
+  StatusOr<YawEstimate> alone = EstimateYawFromFacades(segments, Camera(), r_v, wrong, options);
+  ASSERT_TRUE(alone.ok()) << alone.status().ToString();
+  ASSERT_TRUE(alone->found) << alone->reason;
+  EXPECT_NEAR(RadToDeg(alone->correction_rad), 26.0, 0.01);
+  StatusOr<YawEstimate> both =
+      EstimateYawFromFacades(segments, Camera(), r_v, {wrong, right}, options);
+  ASSERT_TRUE(both.ok()) << both.status().ToString();
+  ASSERT_TRUE(both->found) << both->reason;
+  EXPECT_NEAR(RadToDeg(both->correction_rad), -4.0, 0.01);
+  EXPECT_EQ(EstimateYawFromFacades(segments, Camera(), r_v, std::vector<FacadeRayCast>{}, options)
+                .status()
+                .code(),
+            StatusCode::kInvalidArgument);
+}
+
 TEST(OrientationTest, ExactLinesRecoverTheRotationFromThirtyDegreesOff) {
   const CameraPose pose = TruePose();
   const std::vector<LineSegment> segments = SceneSegments(pose, Camera());

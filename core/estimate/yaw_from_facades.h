@@ -55,11 +55,18 @@ struct YawOptions {
   double start_range_deg = 30.0;
   double start_step_deg = 10.0;
   int max_lines = 150;  // the longest horizontal candidates
-  int max_peaks = 8;    // hypothesis-histogram peaks evaluated with a full re-assignment
+  // Hypothesis-histogram peaks evaluated with a full re-assignment. 4 rather than 8: the same
+  // errors on 300 Heidelberg and Lower East Side scenes, a third less time.
+  int max_peaks = 4;
   int min_inliers = 4;
   int refine_iterations = 3;
   // Consensus weights (MSAC score, hypothesis density): length^power.
   double score_weight_power = 1.0;
+  // The sensor heading's 1-sigma error, degrees (0: no prior). The consensus of one group of
+  // parallel lines cannot tell which façade orientation they lie on when the map offers several
+  // within the search range (façades not square to each other, a sensor position that sees the
+  // wrong ones); the peaks' consensus scores are then weighted by a Gaussian in the correction.
+  double heading_prior_sigma_deg = 0.0;
 
   bool IsValid(std::string* error) const;
 };
@@ -84,6 +91,7 @@ struct YawPeak {
   // The outward normals of the façades each of YawEstimate::lines may lie on under phi (the
   // assignment the score was computed with).
   std::vector<std::vector<Eigen::Vector2d>> facade_normals;
+  double prior = 1.0;  // the heading prior at correction_rad; peaks rank by score * prior
 };
 
 struct YawEstimate {
@@ -139,5 +147,13 @@ StatusOr<YawEstimate> EstimateYawFromFacades(const std::vector<LineSegment>& seg
                                              const PinholeCamera& camera,
                                              const Eigen::Matrix3d& world_from_cam_v,
                                              const FacadeRayCast& cast, const YawOptions& options);
+// The same with casts from several viewpoints (the sensor position and points within its error):
+// a line may lie on any façade one of them meets, so a sensor position metres off (behind a
+// corner, inside a footprint) still offers the façades the camera really sees.
+StatusOr<YawEstimate> EstimateYawFromFacades(const std::vector<LineSegment>& segments,
+                                             const PinholeCamera& camera,
+                                             const Eigen::Matrix3d& world_from_cam_v,
+                                             const std::vector<FacadeRayCast>& casts,
+                                             const YawOptions& options);
 
 }  // namespace citypose
