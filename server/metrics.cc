@@ -153,8 +153,9 @@ std::string Metrics::Render(const MetricsSnapshot& s) const {
                        "stage=\"" + EscapeLabel(stage) + "\"", &out);
     }
     Header(&out, "citypose_rejected_requests_total", "counter",
-           "Localize requests refused with 503 before running, by reason.");
-    for (const char* reason : {"queue_full", "draining"}) {
+           "Localize requests answered without running: 503 (queue_full, draining) or 504 "
+           "when the deadline passed while queued (deadline_in_queue), by reason.");
+    for (const char* reason : {"queue_full", "draining", "deadline_in_queue"}) {
       auto it = rejections_.find(reason);
       Sample(&out, "citypose_rejected_requests_total", std::string("reason=\"") + reason + "\"",
              it == rejections_.end() ? 0.0 : static_cast<double>(it->second));

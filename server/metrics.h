@@ -58,7 +58,7 @@ class Metrics {
   void RecordRequest(std::string_view route, std::string_view method, int code, double seconds);
   // One estimator stage (the names in LocalizeResult::timings_ms, plus "queue" and "decode").
   void RecordStage(std::string_view stage, double seconds);
-  void RecordRejection(std::string_view reason);  // "queue_full", "draining"
+  void RecordRejection(std::string_view reason);  // "queue_full", "draining", "deadline_in_queue"
   void RecordConnection();
   void RecordRejectedConnection();  // over ServerOptions::max_connections
 

@@ -34,9 +34,7 @@ constexpr RouteInfo kRoutes[] = {
     {Route::kLocalize, "/v1/localize", "POST", true},
 };
 
-std::string_view PathOf(std::string_view target) {
-  return target.substr(0, target.find('?'));
-}
+std::string_view PathOf(std::string_view target) { return target.substr(0, target.find('?')); }
 
 std::string_view QueryOf(std::string_view target) {
   const size_t q = target.find('?');
@@ -63,10 +61,14 @@ HttpResponse JsonResponse(int status, const json& body) {
 }
 
 bool HexValue(char c, int* v) {
-  if (c >= '0' && c <= '9') *v = c - '0';
-  else if (c >= 'a' && c <= 'f') *v = c - 'a' + 10;
-  else if (c >= 'A' && c <= 'F') *v = c - 'A' + 10;
-  else return false;
+  if (c >= '0' && c <= '9')
+    *v = c - '0';
+  else if (c >= 'a' && c <= 'f')
+    *v = c - 'a' + 10;
+  else if (c >= 'A' && c <= 'F')
+    *v = c - 'A' + 10;
+  else
+    return false;
   return true;
 }
 
@@ -100,10 +102,14 @@ json BoundsJson(const LatLonBox& b) {
 
 const char* OriginName(BuildingOrigin origin) {
   switch (origin) {
-    case BuildingOrigin::kOsmWay: return "way";
-    case BuildingOrigin::kOsmRelation: return "relation";
-    case BuildingOrigin::kGeoJson: return "geojson";
-    case BuildingOrigin::kSynthetic: return "synthetic";
+    case BuildingOrigin::kOsmWay:
+      return "way";
+    case BuildingOrigin::kOsmRelation:
+      return "relation";
+    case BuildingOrigin::kGeoJson:
+      return "geojson";
+    case BuildingOrigin::kSynthetic:
+      return "synthetic";
   }
   return "unknown";
 }
@@ -133,11 +139,16 @@ json BuildingFeature(const Building& b) {
 // Why core refused a query, as a detail reason.
 std::string ReasonFor(const Status& status) {
   switch (status.code()) {
-    case StatusCode::kFailedPrecondition: return "NO_MAP_COVERAGE";
-    case StatusCode::kDeadlineExceeded: return "DEADLINE_EXCEEDED";
-    case StatusCode::kCancelled: return "CLIENT_CLOSED_REQUEST";
-    case StatusCode::kInvalidArgument: return "INVALID_QUERY";
-    default: return "";
+    case StatusCode::kFailedPrecondition:
+      return "NO_MAP_COVERAGE";
+    case StatusCode::kDeadlineExceeded:
+      return "DEADLINE_EXCEEDED";
+    case StatusCode::kCancelled:
+      return "CLIENT_CLOSED_REQUEST";
+    case StatusCode::kInvalidArgument:
+      return "INVALID_QUERY";
+    default:
+      return "";
   }
 }
 
@@ -200,9 +211,9 @@ std::optional<HttpResponse> Service::Admit(const HttpRequest& head, bool check_d
   const bool is_get = info->method == "GET";
   if (head.method != info->method && !(is_get && head.method == "HEAD")) {
     const std::string allowed = is_get ? "GET, HEAD" : std::string(info->method);
-    HttpResponse response = *refuse(ApiError::Make(
-        405, "INVALID_ARGUMENT", "METHOD_NOT_ALLOWED",
-        std::string(info->path_template) + " takes " + allowed));
+    HttpResponse response =
+        *refuse(ApiError::Make(405, "INVALID_ARGUMENT", "METHOD_NOT_ALLOWED",
+                               std::string(info->path_template) + " takes " + allowed));
     response.headers.emplace_back("Allow", allowed);
     return response;
   }
@@ -236,8 +247,7 @@ std::optional<HttpResponse> Service::Admit(const HttpRequest& head, bool check_d
   return std::nullopt;
 }
 
-void Service::Handle(HttpRequest request, std::shared_ptr<std::atomic<bool>> cancelled,
-                     Done done) {
+void Service::Handle(HttpRequest request, std::shared_ptr<std::atomic<bool>> cancelled, Done done) {
   // The HTTP layer already called OnHeaders; checking again keeps Handle() safe to call alone
   // (tests, other front ends). A drain that began since then does not refuse it.
   if (std::optional<HttpResponse> refused = Admit(request, /*check_draining=*/false)) {
@@ -246,15 +256,26 @@ void Service::Handle(HttpRequest request, std::shared_ptr<std::atomic<bool>> can
   }
   const RouteInfo* info = Resolve(request.target);
   switch (info->route) {
-    case Route::kHealthz: done(Healthz()); return;
-    case Route::kReadyz: done(Readyz()); return;
-    case Route::kMetrics: done(MetricsText()); return;
-    case Route::kMap: done(MapInfoJson()); return;
-    case Route::kBuildings: done(Buildings(QueryOf(request.target))); return;
+    case Route::kHealthz:
+      done(Healthz());
+      return;
+    case Route::kReadyz:
+      done(Readyz());
+      return;
+    case Route::kMetrics:
+      done(MetricsText());
+      return;
+    case Route::kMap:
+      done(MapInfoJson());
+      return;
+    case Route::kBuildings:
+      done(Buildings(QueryOf(request.target)));
+      return;
     case Route::kLocalize:
       Localize(std::move(request), std::move(cancelled), std::move(done));
       return;
-    case Route::kUnknown: break;
+    case Route::kUnknown:
+      break;
   }
   done(ErrorResponse(ApiError::Make(404, "NOT_FOUND", "UNKNOWN_ROUTE", "no such route")));
 }
@@ -303,23 +324,23 @@ HttpResponse Service::MapInfoJson() const {
   for (const auto& [name, count] : map.height_sources) height_sources[name] = count;
   const uint64_t lookups = cache.hits + cache.misses;
   return JsonResponse(
-      200, {{"loaded", map.loaded},
-            {"source", map.source},
-            {"buildings", map.buildings},
-            {"tiles", map.tiles},
-            {"zoom", map.zoom},
-            {"coverage", BoundsJson(map.bounds)},
-            {"heightSources", std::move(height_sources)},
-            {"cache",
-             {{"hits", cache.hits},
-              {"misses", cache.misses},
-              {"evictions", cache.evictions},
-              {"bytes", cache.bytes},
-              {"maxBytes", cache.max_bytes},
-              {"tiles", cache.tiles},
-              {"hitRate", lookups == 0 ? 0.0
-                                       : static_cast<double>(cache.hits) /
-                                             static_cast<double>(lookups)}}}});
+      200,
+      {{"loaded", map.loaded},
+       {"source", map.source},
+       {"buildings", map.buildings},
+       {"tiles", map.tiles},
+       {"zoom", map.zoom},
+       {"coverage", BoundsJson(map.bounds)},
+       {"heightSources", std::move(height_sources)},
+       {"cache",
+        {{"hits", cache.hits},
+         {"misses", cache.misses},
+         {"evictions", cache.evictions},
+         {"bytes", cache.bytes},
+         {"maxBytes", cache.max_bytes},
+         {"tiles", cache.tiles},
+         {"hitRate",
+          lookups == 0 ? 0.0 : static_cast<double>(cache.hits) / static_cast<double>(lookups)}}}});
 }
 
 HttpResponse Service::Buildings(std::string_view query) const {
@@ -334,8 +355,8 @@ HttpResponse Service::Buildings(std::string_view query) const {
     const size_t eq = pair.find('=');
     if (!PercentDecode(pair.substr(0, eq), &key) ||
         !PercentDecode(eq == std::string_view::npos ? "" : pair.substr(eq + 1), &value)) {
-      return ErrorResponse(ApiError::InvalidArgument("", "INVALID_QUERY",
-                                                     "bad percent-encoding in the query"));
+      return ErrorResponse(
+          ApiError::InvalidArgument("", "INVALID_QUERY", "bad percent-encoding in the query"));
     }
     double number = 0.0;
     const char* end = value.data() + value.size();
@@ -380,7 +401,8 @@ HttpResponse Service::Buildings(std::string_view query) const {
   }
   StatusOr<std::vector<Building>> buildings = backend_->BuildingsWithin(center, radius_m);
   if (!buildings.ok()) {
-    return ErrorResponse(wire::ApiErrorFromStatus(buildings.status(), ReasonFor(buildings.status())));
+    return ErrorResponse(
+        wire::ApiErrorFromStatus(buildings.status(), ReasonFor(buildings.status())));
   }
   json features = json::array();
   for (const Building& b : *buildings) features.push_back(BuildingFeature(b));
@@ -445,8 +467,9 @@ void Service::Localize(HttpRequest request, std::shared_ptr<std::atomic<bool>> c
         return;
       }
       if (*slot != nullptr) {
-        job->done(ErrorResponse(ApiError::InvalidArgument(
-            part.name, "CONFLICTING_FIELDS", "multipart part \"" + part.name + "\" is given twice")));
+        job->done(ErrorResponse(
+            ApiError::InvalidArgument(part.name, "CONFLICTING_FIELDS",
+                                      "multipart part \"" + part.name + "\" is given twice")));
         return;
       }
       *slot = &part;
@@ -458,8 +481,9 @@ void Service::Localize(HttpRequest request, std::shared_ptr<std::atomic<bool>> c
       return;
     }
     if (image == nullptr || image->body.empty()) {
-      job->done(ErrorResponse(ApiError::InvalidArgument(
-          "image", "REQUIRED_FIELD_MISSING", "multipart part \"image\" (JPEG or PNG) is required")));
+      job->done(ErrorResponse(
+          ApiError::InvalidArgument("image", "REQUIRED_FIELD_MISSING",
+                                    "multipart part \"image\" (JPEG or PNG) is required")));
       return;
     }
     parse.image = wire::ImageField::kForbidden;
@@ -563,7 +587,16 @@ void Service::Localize(HttpRequest request, std::shared_ptr<std::atomic<bool>> c
     }
     live_.push_back(job->cancelled);
   }
-  if (!pool_->TrySubmit(task)) {
+  // At the deadline a request still waiting for a worker is answered 504 there and then, and
+  // leaves the queue (the pool runs exactly one of task and this).
+  std::function<void()> on_expired = [this, job] {
+    metrics_->RecordStage("queue", Seconds(Clock::now() - job->received));
+    metrics_->RecordRejection("deadline_in_queue");
+    job->done(ErrorResponse(wire::ApiErrorFromStatus(
+        DeadlineExceededError("the deadline passed while the request waited for a worker"),
+        "DEADLINE_EXCEEDED")));
+  };
+  if (!pool_->TrySubmit(task, job->deadline, std::move(on_expired))) {
     metrics_->RecordRejection(draining_ ? "draining" : "queue_full");
     job->done(ErrorResponse(ApiError::Make(
         503, "UNAVAILABLE", draining_ ? "DRAINING" : "QUEUE_FULL",

@@ -646,6 +646,37 @@ TEST_F(ServerTest, QueueFullAnswers503WhileAcceptedRequestsSucceed) {
   EXPECT_THAT(metrics->body, HasSubstr("code=\"503\"} 3"));
 }
 
+TEST_F(ServerTest, QueuedRequestHears504AtItsDeadlineNotWhenAWorkerFrees) {
+  Start();  // 2 workers + 2 waiting
+  gated_->Close();
+  const std::string body = JsonBody();
+  std::vector<std::future<std::optional<HttpReply>>> held;
+  for (int i = 0; i < 2; ++i) {
+    held.push_back(std::async(std::launch::async, [&] { return PostJson(body); }));
+  }
+  ASSERT_TRUE(gated_->WaitEntered(2));
+  // Both workers are held (for up to the default 10 s deadline); this one waits in the queue.
+  json quick = Request();
+  quick["options"]["deadlineMs"] = 300;
+  const auto sent = std::chrono::steady_clock::now();
+  auto reply = PostJson(JsonBody(quick));
+  const auto waited = std::chrono::steady_clock::now() - sent;
+  ExpectError(reply, 504, "DEADLINE_EXCEEDED", "DEADLINE_EXCEEDED");
+  EXPECT_THAT(reply->body, HasSubstr("waited for a worker"));
+  EXPECT_GE(waited, 300ms);
+  EXPECT_LT(waited, 3s);  // the held workers are still held: it did not wait for them
+  EXPECT_EQ(gated_->entered(), 2);
+  EXPECT_EQ(pool_->queue_depth(), 0u);  // its place in the queue is free again
+  gated_->Open();
+  for (auto& f : held) {
+    v1::LocalizeResponse response;
+    ExpectLocalized(f.get(), &response);
+  }
+  auto metrics = Fetch(port_, "GET", "/metrics");
+  EXPECT_THAT(metrics->body,
+              HasSubstr("citypose_rejected_requests_total{reason=\"deadline_in_queue\"} 1"));
+}
+
 TEST_F(ServerTest, ClientThatHangsUpMidUploadCostsNothing) {
   Start();
   const std::string body = JsonBody();
