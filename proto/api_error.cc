@@ -8,8 +8,8 @@ ApiError ApiError::InvalidArgument(std::string field, std::string reason, std::s
   return Make(400, "INVALID_ARGUMENT", std::move(reason), std::move(message), std::move(field));
 }
 
-ApiError ApiError::Make(int http_code, std::string status, std::string reason,
-                        std::string message, std::string field) {
+ApiError ApiError::Make(int http_code, std::string status, std::string reason, std::string message,
+                        std::string field) {
   ApiError error;
   error.http_code = http_code;
   error.status = std::move(status);
@@ -18,6 +18,21 @@ ApiError ApiError::Make(int http_code, std::string status, std::string reason,
     error.details.push_back({std::move(reason), std::move(field)});
   }
   return error;
+}
+
+std::string EstimatorReasonFor(const Status& status) {
+  switch (status.code()) {
+    case StatusCode::kFailedPrecondition:
+      return "NO_MAP_COVERAGE";
+    case StatusCode::kDeadlineExceeded:
+      return "DEADLINE_EXCEEDED";
+    case StatusCode::kCancelled:
+      return "CLIENT_CLOSED_REQUEST";
+    case StatusCode::kInvalidArgument:
+      return "INVALID_QUERY";
+    default:
+      return "";
+  }
 }
 
 ApiError ApiErrorFromStatus(const Status& status, std::string reason, std::string field) {

@@ -29,16 +29,20 @@ struct ApiError {
 
   // 400 INVALID_ARGUMENT about one field (or none when `field` is empty).
   static ApiError InvalidArgument(std::string field, std::string reason, std::string message);
-  static ApiError Make(int http_code, std::string status, std::string reason,
-                       std::string message, std::string field = "");
+  static ApiError Make(int http_code, std::string status, std::string reason, std::string message,
+                       std::string field = "");
 };
 
 // Maps a core Status to the HTTP answer of DESIGN.md §3: InvalidArgument and FailedPrecondition
 // -> 400, DeadlineExceeded -> 504, Unavailable -> 503, Cancelled -> 499 (client closed; never
 // seen by a client that is still there), NotFound -> 404, everything else -> 500. `reason` and
 // `field`, when non-empty, become the one detail.
-ApiError ApiErrorFromStatus(const Status& status, std::string reason = "",
-                            std::string field = "");
+ApiError ApiErrorFromStatus(const Status& status, std::string reason = "", std::string field = "");
+
+// The detail reason the estimator's refusals get (server and citypose-localize alike):
+// FailedPrecondition NO_MAP_COVERAGE, DeadlineExceeded DEADLINE_EXCEEDED, Cancelled
+// CLIENT_CLOSED_REQUEST, InvalidArgument INVALID_QUERY; empty for anything else.
+std::string EstimatorReasonFor(const Status& status);
 
 // The error body, one line of JSON.
 std::string WriteErrorJson(const ApiError& error);
@@ -47,8 +51,8 @@ std::string WriteErrorJson(const ApiError& error);
 template <typename T>
 class [[nodiscard]] ApiErrorOr {
  public:
-  ApiErrorOr(T value) : value_(std::move(value)) {}             // NOLINT: implicit by design
-  ApiErrorOr(ApiError error) : value_(std::move(error)) {}      // NOLINT: implicit by design
+  ApiErrorOr(T value) : value_(std::move(value)) {}         // NOLINT: implicit by design
+  ApiErrorOr(ApiError error) : value_(std::move(error)) {}  // NOLINT: implicit by design
 
   bool ok() const { return value_.index() == 0; }
   const ApiError& error() const { return std::get<1>(value_); }

@@ -322,6 +322,12 @@ TEST(LocalizeCodecTest, WritesTheErrorShape) {
   EXPECT_EQ(deadline.status, "DEADLINE_EXCEEDED");
   EXPECT_EQ(ApiErrorFromStatus(FailedPreconditionError("no map")).http_code, 400);
   EXPECT_EQ(ApiErrorFromStatus(InternalError("bug")).http_code, 500);
+  // The server and citypose-localize give the estimator's refusals the same reasons.
+  EXPECT_EQ(EstimatorReasonFor(FailedPreconditionError("no map")), "NO_MAP_COVERAGE");
+  EXPECT_EQ(EstimatorReasonFor(DeadlineExceededError("late")), "DEADLINE_EXCEEDED");
+  EXPECT_EQ(EstimatorReasonFor(CancelledError("gone")), "CLIENT_CLOSED_REQUEST");
+  EXPECT_EQ(EstimatorReasonFor(InvalidArgumentError("bad")), "INVALID_QUERY");
+  EXPECT_EQ(EstimatorReasonFor(InternalError("bug")), "");
 }
 
 TEST(LocalizeCodecTest, Base64RoundTripsBothAlphabetsAndOptionalPadding) {

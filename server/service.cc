@@ -136,22 +136,6 @@ json BuildingFeature(const Building& b) {
           {"geometry", {{"type", "Polygon"}, {"coordinates", std::move(rings)}}}};
 }
 
-// Why core refused a query, as a detail reason.
-std::string ReasonFor(const Status& status) {
-  switch (status.code()) {
-    case StatusCode::kFailedPrecondition:
-      return "NO_MAP_COVERAGE";
-    case StatusCode::kDeadlineExceeded:
-      return "DEADLINE_EXCEEDED";
-    case StatusCode::kCancelled:
-      return "CLIENT_CLOSED_REQUEST";
-    case StatusCode::kInvalidArgument:
-      return "INVALID_QUERY";
-    default:
-      return "";
-  }
-}
-
 }  // namespace
 
 Service::Service(const ServerOptions& options, const Backend* backend, WorkerPool* pool,
@@ -397,12 +381,13 @@ HttpResponse Service::Buildings(std::string_view query) const {
   }
   const LatLon center{*lat, *lon};
   if (Status coverage = backend_->CheckCoverage(center); !coverage.ok()) {
-    return ErrorResponse(wire::ApiErrorFromStatus(coverage, ReasonFor(coverage), "lat"));
+    return ErrorResponse(
+        wire::ApiErrorFromStatus(coverage, wire::EstimatorReasonFor(coverage), "lat"));
   }
   StatusOr<std::vector<Building>> buildings = backend_->BuildingsWithin(center, radius_m);
   if (!buildings.ok()) {
     return ErrorResponse(
-        wire::ApiErrorFromStatus(buildings.status(), ReasonFor(buildings.status())));
+        wire::ApiErrorFromStatus(buildings.status(), wire::EstimatorReasonFor(buildings.status())));
   }
   json features = json::array();
   for (const Building& b : *buildings) features.push_back(BuildingFeature(b));
@@ -560,7 +545,7 @@ void Service::Localize(HttpRequest request, std::shared_ptr<std::atomic<bool>> c
     const Clock::time_point finished = Clock::now();
     if (!result.ok()) {
       job->done(ErrorResponse(wire::ApiErrorFromStatus(
-          result.status(), ReasonFor(result.status()),
+          result.status(), wire::EstimatorReasonFor(result.status()),
           result.status().code() == StatusCode::kFailedPrecondition ? "sensor" : "")));
       return;
     }

@@ -94,22 +94,6 @@ int PrintError(const ApiError& error, bool pretty) {
   return 1;
 }
 
-// The server's reasons for a Status from the estimator (server/service.cc ReasonFor).
-std::string ReasonFor(const Status& status) {
-  switch (status.code()) {
-    case StatusCode::kFailedPrecondition:
-      return "NO_MAP_COVERAGE";
-    case StatusCode::kDeadlineExceeded:
-      return "DEADLINE_EXCEEDED";
-    case StatusCode::kCancelled:
-      return "CLIENT_CLOSED_REQUEST";
-    case StatusCode::kInvalidArgument:
-      return "INVALID_QUERY";
-    default:
-      return "";
-  }
-}
-
 std::optional<std::string> ReadFile(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) return std::nullopt;
@@ -391,7 +375,7 @@ int Run(const CliOptions& cli) {
   if (!result.ok()) {
     return PrintError(
         wire::ApiErrorFromStatus(
-            result.status(), ReasonFor(result.status()),
+            result.status(), wire::EstimatorReasonFor(result.status()),
             result.status().code() == StatusCode::kFailedPrecondition ? "sensor" : ""),
         cli.pretty);
   }
