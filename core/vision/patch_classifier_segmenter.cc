@@ -11,6 +11,7 @@
 #include <opencv2/ml.hpp>
 #include <opencv2/ximgproc/edge_filter.hpp>
 #include <random>
+#include <span>
 
 #include "core/vision/segmentation_data.h"
 
@@ -458,6 +459,9 @@ bool PatchClassifierOptions::IsValid(std::string* error) const {
   if (!(edge_refinement_eps > 0.0 && edge_refinement_eps < 1.0)) {
     return fail("segmenter edge_refinement_eps must be in (0, 1)");
   }
+  if (!(sky_colour_power >= 0.0 && sky_colour_power <= 4.0)) {
+    return fail("segmenter sky_colour_power must be in [0, 4]");
+  }
   if (!(smoothing_sigma_cells <= 10.0)) {
     return fail("segmenter smoothing_sigma_cells must be <= 10 (negative: the model's)");
   }
@@ -765,6 +769,55 @@ StatusOr<std::unique_ptr<PatchClassifierSegmenter>> PatchClassifierSegmenter::Cr
   return segmenter;
 }
 
+void RefineSkyByColour(const cv::Mat& bgr_u8, size_t sky_index, double power,
+                       std::span<cv::Mat> maps) {
+  if (!(power > 0.0) || sky_index >= maps.size() || bgr_u8.type() != CV_8UC3) return;
+  for (const cv::Mat& m : maps) {
+    if (m.type() != CV_32FC1 || m.size() != bgr_u8.size()) return;
+  }
+  constexpr int kLevels = 8;  // per channel: 512 bins for ~10^4 pixels
+  constexpr int kBins = kLevels * kLevels * kLevels;
+  cv::Mat& sky = maps[sky_index];
+  const int rows = sky.rows, cols = sky.cols;
+  std::vector<double> h_sky(kBins, 0.0), h_rest(kBins, 0.0);
+  cv::Mat bins(rows, cols, CV_16U);
+  double sky_mass = 0.0;
+  for (int y = 0; y < rows; ++y) {
+    const cv::Vec3b* c = bgr_u8.ptr<cv::Vec3b>(y);
+    const float* p = sky.ptr<float>(y);
+    uint16_t* b = bins.ptr<uint16_t>(y);
+    for (int x = 0; x < cols; ++x) {
+      b[x] = static_cast<uint16_t>((c[x][0] * kLevels / 256) * kLevels * kLevels +
+                                   (c[x][1] * kLevels / 256) * kLevels + c[x][2] * kLevels / 256);
+      h_sky[b[x]] += p[x];
+      h_rest[b[x]] += 1.0 - p[x];
+      sky_mass += p[x];
+    }
+  }
+  const double n = static_cast<double>(rows) * cols;
+  if (sky_mass < 0.01 * n || sky_mass > 0.99 * n) return;  // too little to model either side
+  std::vector<float> ratio(kBins);
+  for (int k = 0; k < kBins; ++k) {
+    const double l_sky = (h_sky[k] + 0.5) / (sky_mass + 0.5 * kBins);
+    const double l_rest = (h_rest[k] + 0.5) / (n - sky_mass + 0.5 * kBins);
+    ratio[k] = static_cast<float>(std::pow(l_sky / l_rest, power));
+  }
+  for (int y = 0; y < rows; ++y) {
+    const uint16_t* b = bins.ptr<uint16_t>(y);
+    float* ps = sky.ptr<float>(y);
+    for (int x = 0; x < cols; ++x) {
+      const float old_sky = ps[x];
+      const float r = ratio[b[x]];
+      const float new_sky = old_sky * r / (old_sky * r + (1.0f - old_sky));
+      const float scale = old_sky < 1.0f ? (1.0f - new_sky) / (1.0f - old_sky) : 0.0f;
+      ps[x] = new_sky;
+      for (size_t m = 0; m < maps.size(); ++m) {
+        if (m != sky_index) maps[m].ptr<float>(y)[x] *= scale;
+      }
+    }
+  }
+}
+
 StatusOr<SegmentationResult> PatchClassifierSegmenter::Segment(const cv::Mat& bgr) const {
   if (Status s = CheckImage(bgr); !s.ok()) return s;
   try {
@@ -794,6 +847,11 @@ StatusOr<SegmentationResult> PatchClassifierSegmenter::Segment(const cv::Mat& bg
       cv::max(sum, 1e-6, sum);
       for (cv::Mat& m : maps) cv::divide(m, sum, m);
       result.working_size = fine;
+    }
+    if (options_.sky_colour_power > 0.0) {
+      cv::Mat colours;
+      cv::resize(features.working_bgr, colours, maps[0].size(), 0, 0, cv::INTER_AREA);
+      RefineSkyByColour(colours, 2, options_.sky_colour_power, maps);
     }
     const cv::Size map_size = maps[0].size();
     // Outputs: other, wall, sky, vegetation, ground, window. Façade = wall + window.
