@@ -55,14 +55,15 @@ FacadeProbabilityProvider MakeSegmenterProbabilityProvider(
 
 TranslationConfidenceCalibration PatchClassifierConfidenceCalibration() {
   TranslationConfidenceCalibration c;
-  c.margin_center = 0.541;
-  c.margin_scale = 0.355;
-  c.deficit_center = 82.067;
-  c.deficit_scale = 0.25;
-  c.agreement_center = 0.064;
-  c.agreement_scale = 0.155;
-  // At 0.8, 25 of the 100 fitting scenes were localized, 21 within 2 m, 1 worse than the sensor
-  // (at 0.5: 78, 55 and 11).
+  // Refitted after the sky colour step (PatchClassifierOptions::sky_colour_power) made the
+  // margins larger. At 0.8, 50 of the 100 fitting scenes were localized, 45 within 2 m, 3 worse
+  // than the sensor (at 0.5: 66, 57 and 5; at 0.9: 37, 36 and 2).
+  c.margin_center = 2.523;
+  c.margin_scale = 3.739;
+  c.deficit_center = 28.322;
+  c.deficit_scale = 2.201;
+  c.agreement_center = 0.010;
+  c.agreement_scale = 0.031;
   c.min_confidence = 0.8;
   return c;
 }
@@ -75,6 +76,11 @@ void UseSegmenter(std::shared_ptr<const Segmenter> segmenter, LocalizerOptions* 
     // 100 Manhattan renders: 15/23/34 % within 1/2/4 m instead of 9/20/32 %; 60 Lower East
     // Side renders: 17/25/35 % instead of 8/18/28 %.
     options->translation.scorer.below_horizon_weight = 0.3;
+    // Nor does it fix the residual pitch and roll (the refinement's row shift and slope of the
+    // model intervals follow its boundaries, not the walls): off, 100 Lower East Side validation
+    // renders gave rotation < 1 deg 94 instead of 88 % and position < 1 m 30 instead of 26 %;
+    // 100 Heidelberg 69 / 29 instead of 61 / 20 %. The label oracle keeps it.
+    options->translation.refine_tilt_step_deg = 0.0;
   }
   options->facade_probability =
       MakeSegmenterProbabilityProvider(std::move(segmenter), probability_options);

@@ -7,12 +7,14 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <memory>
 #include <numbers>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <optional>
 #include <random>
+#include <string>
 
 #include "core/estimate/column_evidence.h"
 #include "core/estimate/localizer.h"
@@ -426,6 +428,47 @@ TEST(SegmenterProbabilityTest, OccludersCountHalfAndWindowsFollowTheSegmenterRul
   EXPECT_NEAR(p->facade.at<float>(12, 16), 0.65f, 1e-5);
   EXPECT_EQ(p->window_mask.at<uint8_t>(12, 30), 255);  // 0.3 > 0.5 * 0.4
   EXPECT_EQ(p->window_mask.at<uint8_t>(12, 2), 0);     // 0.1 < 0.5 * 0.4
+}
+
+// A segmenter that answers one flat map: enough to see what UseSegmenter wires per name.
+class FlatSegmenter final : public Segmenter {
+ public:
+  explicit FlatSegmenter(std::string name) : name_(std::move(name)) {}
+  StatusOr<SegmentationResult> Segment(const cv::Mat& bgr) const override {
+    SegmentationResult r;
+    r.working_size = cv::Size(4, 3);
+    r.input_size = bgr.size();
+    for (cv::Mat& m : r.probabilities) m = cv::Mat(r.working_size, CV_32F, cv::Scalar(0.0f));
+    r.probabilities[static_cast<int>(SegClass::kFacade)].setTo(1.0f);
+    return r;
+  }
+  std::string name() const override { return name_; }
+
+ private:
+  std::string name_;
+};
+
+TEST(SegmenterProbabilityTest, UseSegmenterTunesTheTranslationForThePatchClassifierOnly) {
+  const LocalizerOptions defaults;
+  LocalizerOptions patch;
+  UseSegmenter(std::make_shared<FlatSegmenter>("patch"), &patch);
+  ASSERT_TRUE(static_cast<bool>(patch.facade_probability));
+  EXPECT_EQ(patch.translation.refine_tilt_step_deg, 0.0);
+  EXPECT_EQ(patch.translation.scorer.below_horizon_weight, 0.3);
+  EXPECT_EQ(patch.translation.confidence.margin_center,
+            PatchClassifierConfidenceCalibration().margin_center);
+  std::string error;
+  EXPECT_TRUE(patch.IsValid(&error)) << error;
+  StatusOr<FacadeProbabilityMap> p = patch.facade_probability(cv::Mat(30, 40, CV_8UC3));
+  ASSERT_TRUE(p.ok()) << p.status().ToString();
+  EXPECT_EQ(p->facade.size(), cv::Size(40, 30));
+
+  LocalizerOptions other;
+  UseSegmenter(std::make_shared<FlatSegmenter>("enet"), &other);
+  ASSERT_TRUE(static_cast<bool>(other.facade_probability));
+  EXPECT_EQ(other.translation.refine_tilt_step_deg, defaults.translation.refine_tilt_step_deg);
+  EXPECT_EQ(other.translation.confidence.margin_center,
+            defaults.translation.confidence.margin_center);
 }
 
 }  // namespace
