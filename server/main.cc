@@ -39,7 +39,7 @@ int Fail(const std::string& message) {
 int main(int argc, char** argv) {
   ServerOptions options;
   size_t cache_mb = 256;
-  std::string facade_model = "none";
+  std::string facade_model = "auto";
   int64_t header_ms = 0, body_ms = 0, write_ms = 0, idle_ms = 0;
   std::string port_file;
   bool no_access_log = false;
@@ -54,11 +54,10 @@ int main(int argc, char** argv) {
        "from citypose-mapbuild (read per tile through the cache)")
       ("cache-mb", po::value(&cache_mb)->default_value(cache_mb), "tile cache budget, MiB")
       ("facade-model", po::value(&facade_model)->default_value(facade_model),
-       "patch classifier for p(facade), which the translation stage needs: a model file, "
-       "'auto' (models/patch_segmenter.yml.gz under the working directory if it exists), or "
-       "'none'. Default none: with the shipped classifier the translation corrects ~20 % of "
-       "synthetic scenes and makes 2-3 % worse than the sensor (README), so by default "
-       "positions are kept and POSE requests answer ORIENTATION_ONLY")
+       "patch classifier for p(facade), which the translation stage needs to correct the "
+       "position: a model file, 'auto' (models/patch_segmenter.yml.gz under the working "
+       "directory, like --map's default; none if it is not there) or 'none' (positions are kept "
+       "and POSE requests answer ORIENTATION_ONLY, about 70 ms less CPU per request)")
       ("listen", po::value(&options.listen_address)->default_value(options.listen_address),
        "address to bind")
       ("port", po::value(&options.port)->default_value(options.port), "TCP port (0: ephemeral)")
@@ -152,6 +151,11 @@ int main(int argc, char** argv) {
   if (facade_model == "auto") {
     const char* kDefaultModel = "models/patch_segmenter.yml.gz";
     facade_model = std::ifstream(kDefaultModel).good() ? kDefaultModel : "none";
+    if (facade_model == "none") {
+      Log({{"event", "facade_model_not_found"},
+           {"looked_for", kDefaultModel},
+           {"effect", "positions are not corrected (ORIENTATION_ONLY); pass --facade-model FILE"}});
+    }
   }
   if (facade_model != "none") backend_options.facade_model = facade_model;
   auto backend = citypose::server::CityMapBackend::Load(options.map_path, backend_options);
