@@ -628,7 +628,8 @@ TEST_F(ServerTest, QueueFullAnswers503WhileAcceptedRequestsSucceed) {
     accepted.push_back(std::async(std::launch::async, [&] { return PostJson(body); }));
   }
   ASSERT_TRUE(gated_->WaitEntered(2));
-  for (int i = 0; i < 200 && pool_->queue_depth() < 2; ++i) std::this_thread::sleep_for(10ms);
+  // Up to 10 s: on a loaded 2-core machine the two queued uploads can take a while to arrive.
+  for (int i = 0; i < 1000 && pool_->queue_depth() < 2; ++i) std::this_thread::sleep_for(10ms);
   ASSERT_EQ(pool_->queue_depth(), 2u);
   for (int i = 0; i < 3; ++i) {
     auto refused = PostJson(body);
