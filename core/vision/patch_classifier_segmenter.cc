@@ -459,8 +459,9 @@ bool PatchClassifierOptions::IsValid(std::string* error) const {
   if (!(edge_refinement_eps > 0.0 && edge_refinement_eps < 1.0)) {
     return fail("segmenter edge_refinement_eps must be in (0, 1)");
   }
-  if (!(sky_colour_power >= 0.0 && sky_colour_power <= 4.0)) {
-    return fail("segmenter sky_colour_power must be in [0, 4]");
+  if (!(sky_colour_power >= 0.0 && sky_colour_power <= 4.0) ||
+      !(vegetation_colour_power >= 0.0 && vegetation_colour_power <= 4.0)) {
+    return fail("segmenter sky_colour_power and vegetation_colour_power must be in [0, 4]");
   }
   if (!(smoothing_sigma_cells <= 10.0)) {
     return fail("segmenter smoothing_sigma_cells must be <= 10 (negative: the model's)");
@@ -769,15 +770,15 @@ StatusOr<std::unique_ptr<PatchClassifierSegmenter>> PatchClassifierSegmenter::Cr
   return segmenter;
 }
 
-void RefineSkyByColour(const cv::Mat& bgr_u8, size_t sky_index, double power,
-                       std::span<cv::Mat> maps) {
-  if (!(power > 0.0) || sky_index >= maps.size() || bgr_u8.type() != CV_8UC3) return;
+void RefineClassByColour(const cv::Mat& bgr_u8, size_t class_index, double power,
+                         std::span<cv::Mat> maps) {
+  if (!(power > 0.0) || class_index >= maps.size() || bgr_u8.type() != CV_8UC3) return;
   for (const cv::Mat& m : maps) {
     if (m.type() != CV_32FC1 || m.size() != bgr_u8.size()) return;
   }
   constexpr int kLevels = 8;  // per channel: 512 bins for ~10^4 pixels
   constexpr int kBins = kLevels * kLevels * kLevels;
-  cv::Mat& sky = maps[sky_index];
+  cv::Mat& sky = maps[class_index];
   const int rows = sky.rows, cols = sky.cols;
   std::vector<double> h_sky(kBins, 0.0), h_rest(kBins, 0.0);
   cv::Mat bins(rows, cols, CV_16U);
@@ -812,7 +813,7 @@ void RefineSkyByColour(const cv::Mat& bgr_u8, size_t sky_index, double power,
       const float scale = old_sky < 1.0f ? (1.0f - new_sky) / (1.0f - old_sky) : 0.0f;
       ps[x] = new_sky;
       for (size_t m = 0; m < maps.size(); ++m) {
-        if (m != sky_index) maps[m].ptr<float>(y)[x] *= scale;
+        if (m != class_index) maps[m].ptr<float>(y)[x] *= scale;
       }
     }
   }
@@ -848,10 +849,12 @@ StatusOr<SegmentationResult> PatchClassifierSegmenter::Segment(const cv::Mat& bg
       for (cv::Mat& m : maps) cv::divide(m, sum, m);
       result.working_size = fine;
     }
-    if (options_.sky_colour_power > 0.0) {
+    if (options_.sky_colour_power > 0.0 || options_.vegetation_colour_power > 0.0) {
       cv::Mat colours;
       cv::resize(features.working_bgr, colours, maps[0].size(), 0, 0, cv::INTER_AREA);
-      RefineSkyByColour(colours, 2, options_.sky_colour_power, maps);
+      // Forest outputs 2 and 3: sky, vegetation.
+      RefineClassByColour(colours, 2, options_.sky_colour_power, maps);
+      RefineClassByColour(colours, 3, options_.vegetation_colour_power, maps);
     }
     const cv::Size map_size = maps[0].size();
     // Outputs: other, wall, sky, vegetation, ground, window. Façade = wall + window.

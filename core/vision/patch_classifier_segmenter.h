@@ -105,26 +105,31 @@ struct PatchClassifierOptions {
   // Guided filter regulariser for colours in [0, 1]: edges weaker than about sqrt(eps) in
   // colour are smoothed over.
   double edge_refinement_eps = 0.01;
-  // Sky from the photo's own colours (RefineSkyByColour) with this power on the colour
-  // likelihood ratio; 0 turns it off. The forest's cells are 16 px of a 1024-px photo, so sky
-  // between foliage, poles and rooftops came out façade (rendered Lower East Side: p(façade)
-  // 0.13-0.5 on sky pixels), and eq. 10 then hardly penalised a model edge there. Measured with
-  // citypose-eval-translation (true rotation, most likely position within 1 m): 100 Lower East
-  // Side validation scenes 33 -> 46 %, 100 Heidelberg 35 -> 46 % (0.5: 41 / 39 %); LabelMeFacade
-  // sky IoU 0.766 -> 0.784 (first 150 val photos).
+  // Sky and vegetation from the photo's own colours (RefineClassByColour) with these powers on
+  // the colour likelihood ratio; 0 turns a step off. The forest's cells are 16 px of a 1024-px
+  // photo, so sky between foliage, poles and rooftops came out façade (rendered Lower East Side:
+  // p(façade) 0.13-0.5 on sky pixels), and eq. 10 then hardly penalised a model edge there.
+  // Measured with citypose-eval-translation (true rotation, most likely position within 1 m):
+  // 100 Lower East Side validation scenes 33 -> 46 % with the sky step, 100 Heidelberg 35 ->
+  // 46 % (power 0.5: 41 / 39 %); the vegetation step then took Localize()'s answers within 1 m
+  // from 30 to 33 % and 29 to 36 %. LabelMeFacade (first 150 val photos): sky IoU 0.766 ->
+  // 0.784, vegetation 0.355 -> 0.411. A ground step lowered ground IoU; a second sky step
+  // lowered sky IoU.
   double sky_colour_power = 1.0;
+  double vegetation_colour_power = 1.0;
   bool IsValid(std::string* error) const;
 };
 
-// One step of a per-photo colour model for the sky: colour histograms (8 levels per channel) of
-// the sky, weighted by p(sky), and of everything else, weighted by 1 - p(sky), give each pixel a
-// likelihood ratio; p(sky) moves by the ratio to the power `power` (the forest saw colour
-// already, so a full Bayes step would count it twice) and the other maps share the rest in
-// their old proportions, so the maps still sum to one. Nothing changes when the sky's mass is
-// under 1 % or over 99 % of the pixels (too little to model one side), or when the inputs do
-// not match: `bgr_u8` CV_8UC3, every map CV_32FC1 of its size, maps[sky_index] the sky.
-void RefineSkyByColour(const cv::Mat& bgr_u8, size_t sky_index, double power,
-                       std::span<cv::Mat> maps);
+// One step of a per-photo colour model for one class (the sky, vegetation): colour histograms
+// (8 levels per channel) of the class, weighted by its probability, and of everything else,
+// weighted by the rest, give each pixel a likelihood ratio; the class's probability moves by
+// the ratio to the power `power` (the forest saw colour already, so a full Bayes step would
+// count it twice) and the other maps share the rest in their old proportions, so the maps still
+// sum to one. Nothing changes when the class's mass is under 1 % or over 99 % of the pixels
+// (too little to model one side), or when the inputs do not match: `bgr_u8` CV_8UC3, every map
+// CV_32FC1 of its size, maps[class_index] the class.
+void RefineClassByColour(const cv::Mat& bgr_u8, size_t class_index, double power,
+                         std::span<cv::Mat> maps);
 
 class PatchClassifierSegmenter final : public Segmenter {
  public:

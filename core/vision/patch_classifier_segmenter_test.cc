@@ -208,7 +208,7 @@ TEST(PatchClassifierSegmenterTest, FacadeIoUOnRealLabelledPhotos) {
   EXPECT_GT(sky, kSkyFloor) << "facade IoU " << facade;
 }
 
-TEST(RefineSkyByColourTest, ThinSkyBetweenFacadesTakesTheSkysColour) {
+TEST(RefineClassByColourTest, ThinSkyBetweenFacadesTakesTheSkysColour) {
   // 60x40: blue sky over the top 12 rows and in a 2-px gap between two brick walls; the
   // "forest" saw the gap as mostly façade (p(sky) 0.3) and the walls as façade.
   cv::Mat bgr(40, 60, CV_8UC3, cv::Scalar(60, 70, 160));  // brick (BGR)
@@ -220,7 +220,7 @@ TEST(RefineSkyByColourTest, ThinSkyBetweenFacadesTakesTheSkysColour) {
   maps[2](cv::Rect(29, 12, 2, 28)).setTo(0.3f);
   maps[0] = cv::Mat(40, 60, CV_32F, cv::Scalar(0.02f));
   maps[1] = 1.0f - maps[2] - maps[0];
-  RefineSkyByColour(bgr, 2, 1.0, maps);
+  RefineClassByColour(bgr, 2, 1.0, maps);
   EXPECT_GT(maps[2].at<float>(25, 29), 0.7f);   // the gap is sky now (0.84)
   EXPECT_GT(maps[2].at<float>(5, 10), 0.9f);    // the sky stays sky
   EXPECT_LT(maps[2].at<float>(25, 10), 0.01f);  // the wall is no sky
@@ -233,22 +233,22 @@ TEST(RefineSkyByColourTest, ThinSkyBetweenFacadesTakesTheSkysColour) {
   EXPECT_NEAR(maps[0].at<float>(25, 29) / maps[1].at<float>(25, 29), 0.02 / 0.68, 1e-4);
 }
 
-TEST(RefineSkyByColourTest, NoSkyOrMismatchedInputsChangeNothing) {
+TEST(RefineClassByColourTest, NoSkyOrMismatchedInputsChangeNothing) {
   cv::Mat bgr(20, 20, CV_8UC3, cv::Scalar(60, 70, 160));
   bgr.rowRange(0, 5).setTo(cv::Scalar(220, 170, 120));
   std::vector<cv::Mat> maps = {cv::Mat(20, 20, CV_32F, cv::Scalar(0.995f)),
                                cv::Mat(20, 20, CV_32F, cv::Scalar(0.005f))};
   const cv::Mat before = maps[1].clone();
-  RefineSkyByColour(bgr, 1, 1.0, maps);  // sky mass 0.5 % of the pixels: too little to model
+  RefineClassByColour(bgr, 1, 1.0, maps);  // sky mass 0.5 % of the pixels: too little to model
   EXPECT_EQ(cv::norm(maps[1], before, cv::NORM_INF), 0.0);
   maps[1].setTo(0.5f);
   maps[0].setTo(0.5f);
   const cv::Mat half = maps[1].clone();
-  RefineSkyByColour(bgr(cv::Rect(0, 0, 10, 10)), 1, 1.0, maps);  // wrong size
-  RefineSkyByColour(bgr, 5, 1.0, maps);                          // no such map
+  RefineClassByColour(bgr(cv::Rect(0, 0, 10, 10)), 1, 1.0, maps);  // wrong size
+  RefineClassByColour(bgr, 5, 1.0, maps);                          // no such map
   cv::Mat grey;
   cv::cvtColor(bgr, grey, cv::COLOR_BGR2GRAY);
-  RefineSkyByColour(grey, 1, 1.0, maps);  // not BGR
+  RefineClassByColour(grey, 1, 1.0, maps);  // not BGR
   EXPECT_EQ(cv::norm(maps[1], half, cv::NORM_INF), 0.0);
 }
 
