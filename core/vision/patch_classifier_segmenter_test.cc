@@ -178,8 +178,9 @@ TEST(PatchClassifierSegmenterTest, CorruptedModelsAreClearErrors) {
 
 // Measured with the committed model on val photos 1-5 (citypose-eval-seg --limit 5), minus a
 // margin for other OpenCV builds and JPEG decoders.
-constexpr double kFacadeFloor = 0.68;  // measured 0.745
-constexpr double kSkyFloor = 0.55;     // measured 0.631
+constexpr double kFacadeFloor = 0.68;  // measured 0.747
+// Measured 0.750 (0.631 without the colour steps, which this floor would catch).
+constexpr double kSkyFloor = 0.65;
 
 // Façade IoU on the first val photos. The floor is the figure measured with the committed model
 // on these photos (see the README's table) minus a margin for other OpenCV builds.
