@@ -69,7 +69,7 @@ struct CliOptions {
   std::string request_path;
   std::string image_path;
   std::string overlay_path;
-  std::string facade_model = "none";
+  std::string facade_model = "auto";
   bool pretty = false;
 };
 
@@ -423,8 +423,8 @@ int Main(int argc, char** argv) {
        "(blue), a legend and a map inset (PNG)")
       ("facade-model", po::value(&cli.facade_model)->default_value(cli.facade_model),
        "patch classifier for p(facade), which the translation stage needs: a model file, 'auto' "
-       "(models/patch_segmenter.yml.gz under the working directory, else the source tree's) or "
-       "'none' (the server's default: positions are kept, POSE answers ORIENTATION_ONLY)")
+       "(the server's default: models/patch_segmenter.yml.gz under the working directory, else "
+       "the source tree's) or 'none' (positions are kept, POSE answers ORIENTATION_ONLY)")
       ("pretty", po::bool_switch(&cli.pretty), "indent the JSON");
   // clang-format on
   po::variables_map vm;

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <numbers>
+#include <opencv2/imgproc.hpp>
 #include <utility>
 
 #include "core/estimate/facade_ray_cast.h"
@@ -80,6 +81,10 @@ bool LocalizerOptions::IsValid(std::string* error) const {
     }
     return false;
   }
+  if (max_image_long_side < 0 || (max_image_long_side > 0 && max_image_long_side < 64)) {
+    if (error != nullptr) *error = "max_image_long_side must be 0 (off) or >= 64";
+    return false;
+  }
   if (!(map_radius_m > 0.0 && map_radius_m <= 2000.0)) {
     if (error != nullptr) *error = "map_radius_m must be in (0, 2000]";
     return false;
@@ -137,6 +142,17 @@ StatusOr<LocalizeResult> Localize(const LocalizeQuery& query, const CityMap& map
 
   LocalizeResult result = SensorOnlyResult(query);
   StageClock clock(query, &result);
+  // Every stage is tuned for photos of about 1024 px; a 12 MP phone photo would only cost more
+  // (4032x3024: about 1 s instead of 0.1 s, and 0.5 GB) for the same pose. Larger photos are
+  // resampled once, with the intrinsics.
+  cv::Mat image = query.image;
+  PinholeCamera camera = query.camera;
+  const int long_side = std::max(camera.width, camera.height);
+  if (options.max_image_long_side > 0 && long_side > options.max_image_long_side) {
+    camera = query.camera.Scaled(static_cast<double>(options.max_image_long_side) / long_side);
+    cv::resize(query.image, image, cv::Size(camera.width, camera.height), 0, 0, cv::INTER_AREA);
+    result.counters["resampledFromLongSide"] = long_side;
+  }
   clock.Mark("validate");
 
   // The neighbourhood in ENU about the sensor position: the camera is at (0, 0, height).
@@ -153,7 +169,7 @@ StatusOr<LocalizeResult> Localize(const LocalizeQuery& query, const CityMap& map
   result.counters["facades"] = static_cast<double>(local->facades.size());
 
   if (Status status = clock.CheckBudget("line segments"); !status.ok()) return status;
-  StatusOr<std::vector<LineSegment>> segments = DetectLineSegments(query.image, options.lines);
+  StatusOr<std::vector<LineSegment>> segments = DetectLineSegments(image, options.lines);
   if (!segments.ok()) return segments.status();
   clock.Mark("lines");
   result.counters["lineSegments"] = static_cast<double>(segments->size());
@@ -180,7 +196,7 @@ StatusOr<LocalizeResult> Localize(const LocalizeQuery& query, const CityMap& map
           ? std::max(*query.sensor.heading_accuracy_deg, options.min_heading_accuracy_deg)
           : options.default_heading_accuracy_deg;
   StatusOr<OrientationEstimate> orientation = EstimateOrientation(
-      *segments, query.camera, query.sensor.world_from_cam, casts, orientation_options);
+      *segments, camera, query.sensor.world_from_cam, casts, orientation_options);
   if (!orientation.ok()) return orientation.status();
   for (const auto& [stage, ms] : orientation->timings_ms) result.timings_ms.emplace_back(stage, ms);
   clock.Restart();
@@ -203,15 +219,14 @@ StatusOr<LocalizeResult> Localize(const LocalizeQuery& query, const CityMap& map
     return result;
   }
   if (Status status = clock.CheckBudget("segmentation"); !status.ok()) return status;
-  StatusOr<FacadeProbabilityMap> probability = options.facade_probability(query.image);
+  StatusOr<FacadeProbabilityMap> probability = options.facade_probability(image);
   if (!probability.ok()) return probability.status();
   clock.Mark("segmentation");
   if (Status status = clock.CheckBudget("translation"); !status.ok()) return status;
   const auto budget = [&clock](const char* stage) { return clock.CheckBudget(stage); };
-  StatusOr<TranslationEstimate> translation =
-      EstimateTranslation(query.image, *probability, query.camera, result.world_from_cam,
-                          query.sensor.height_above_ground_m, Eigen::Vector2d::Zero(), *local,
-                          options.translation, budget);
+  StatusOr<TranslationEstimate> translation = EstimateTranslation(
+      image, *probability, camera, result.world_from_cam, query.sensor.height_above_ground_m,
+      Eigen::Vector2d::Zero(), *local, options.translation, budget);
   if (!translation.ok()) return translation.status();
   for (const auto& [stage, ms] : translation->timings_ms) result.timings_ms.emplace_back(stage, ms);
   clock.Restart();

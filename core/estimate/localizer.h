@@ -22,6 +22,9 @@ namespace citypose {
 class CityMap;
 
 struct LocalizerOptions {
+  // Photos whose longer side exceeds this are resampled to it (with the intrinsics) before any
+  // stage runs; 0 keeps every photo as it is. The stages' pixel parameters were tuned at 1024.
+  int max_image_long_side = 1024;
   LineSegmentOptions lines;
   OrientationOptions orientation;
   // Radius of the map neighbourhood queried around the sensor position (façades for the yaw,

@@ -188,5 +188,34 @@ TEST(LocalizerTest, CorrectsTheHeadingFromTheMapsFacades) {
   }
 }
 
+TEST(LocalizerTest, LargePhotosAreResampledWithTheirIntrinsics) {
+  // The drawn street at 2048x1536: resampled to 1024 long side before any stage, it must give
+  // the rotation the 1024x768 photo gives, and say it was resampled.
+  CameraPose truth;
+  truth.world_from_cam = WorldFromCamFromHeadingPitchRoll({28.0, 9.0, 1.0});
+  truth.cam_in_world = {0.0, 0.0, kDefaultCameraHeightM};
+  LocalizeQuery query = ValidQuery();
+  query.sensor.world_from_cam = WorldFromCamFromHeadingPitchRoll({40.0, 11.5, -1.5});
+  query.camera = PinholeCamera::FromHorizontalFov(1024, 768, 65.0);
+  query.image = DrawStreet(truth, query.camera);
+  StatusOr<LocalizeResult> small = Localize(query, TestMap(), {});
+  ASSERT_TRUE(small.ok()) << small.status().ToString();
+  EXPECT_EQ(small->counters.count("resampledFromLongSide"), 0u);
+
+  query.camera = PinholeCamera::FromHorizontalFov(2048, 1536, 65.0);
+  query.image = DrawStreet(truth, query.camera);
+  StatusOr<LocalizeResult> large = Localize(query, TestMap(), {});
+  ASSERT_TRUE(large.ok()) << large.status().ToString();
+  EXPECT_EQ(large->counters.at("resampledFromLongSide"), 2048);
+  EXPECT_EQ(large->status, LocalizeStatus::kOrientationOnly) << large->message;
+  EXPECT_LT(RotationAngleBetweenDeg(large->world_from_cam, truth.world_from_cam), 0.5)
+      << large->message;
+  EXPECT_LT(RotationAngleBetweenDeg(large->world_from_cam, small->world_from_cam), 0.5);
+
+  LocalizerOptions bad;
+  bad.max_image_long_side = 10;
+  EXPECT_EQ(Localize(query, TestMap(), bad).status().code(), StatusCode::kInvalidArgument);
+}
+
 }  // namespace
 }  // namespace citypose
