@@ -1,6 +1,7 @@
 #include "server/api_keys.h"
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cstdio>
 #include <filesystem>
@@ -30,7 +31,8 @@ TEST(ApiKeysTest, ReadsBearerOrXApiKey) {
 }
 
 TEST(ApiKeysTest, LoadsAFile) {
-  const std::string path = ::testing::TempDir() + "/citypose_keys.txt";
+  const std::string path =
+      ::testing::TempDir() + "/citypose_keys_" + std::to_string(::getpid()) + ".txt";
   {
     std::ofstream out(path);
     out << "# comment\n\n  key-one  \r\nkey-two\n";

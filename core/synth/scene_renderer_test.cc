@@ -1,6 +1,7 @@
 #include "core/synth/scene_renderer.h"
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <filesystem>
@@ -384,8 +385,8 @@ TEST(SceneRendererTest, OverlayDrawsOnTheModelOutline) {
 }
 
 TEST(TextureLibraryTest, CutsPatchesFromTheListedSplitOnly) {
-  const std::filesystem::path dir =
-      std::filesystem::temp_directory_path() / "citypose_synth_lmf_test";
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() /
+                                    ("citypose_synth_lmf_test_" + std::to_string(::getpid()));
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir / "images");
   std::filesystem::create_directories(dir / "labels");

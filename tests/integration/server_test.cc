@@ -6,6 +6,7 @@
 #include <gmock/gmock.h>
 #include <google/protobuf/util/json_util.h>
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <condition_variable>
 #include <filesystem>
@@ -109,9 +110,12 @@ class CityFixture {
  public:
   static const CityMapBackend& Backend() {
     static const std::unique_ptr<CityMapBackend> backend = [] {
-      const std::string path = ::testing::TempDir() + "/citypose_server_test_city.osm";
+      const std::string path = ::testing::TempDir() + "/citypose_server_test_city_" +
+                               std::to_string(::getpid()) + ".osm";
+      // One file per process: ctest runs each test in its own process, two at a time.
       citypose::testing::WriteTestCityOsm(path);
       auto loaded = CityMapBackend::Load(path, {});
+      std::remove(path.c_str());  // imported into memory
       if (!loaded.ok()) {
         ADD_FAILURE() << loaded.status().ToString();
         std::abort();
@@ -766,8 +770,10 @@ TEST_F(ServerTest, ShutdownCancelsWhatOutlivesTheDrain) {
 }
 
 TEST(ServerMapPackTest, AMapPackServesTheSameCity) {
-  const std::string osm = ::testing::TempDir() + "/citypose_pack_city.osm";
-  const std::string pack = ::testing::TempDir() + "/citypose_pack_city.cpmap";
+  const std::string osm =
+      ::testing::TempDir() + "/citypose_pack_city_" + std::to_string(::getpid()) + ".osm";
+  const std::string pack =
+      ::testing::TempDir() + "/citypose_pack_city_" + std::to_string(::getpid()) + ".cpmap";
   citypose::testing::WriteTestCityOsm(osm);
   auto imported = ImportMapFile(osm, ImportOptions{});
   ASSERT_TRUE(imported.ok()) << imported.status().ToString();
