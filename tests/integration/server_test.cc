@@ -175,6 +175,17 @@ class ServerTest : public ::testing::Test {
     return Fetch(port_, "POST", target, headers, body);
   }
 
+  // Closes the gate and sends n localize requests, each from its own thread: they are held at
+  // the gate (or in the queue behind it) until gated_->Open().
+  std::vector<std::future<std::optional<HttpReply>>> SendHeld(int n) {
+    gated_->Close();
+    std::vector<std::future<std::optional<HttpReply>>> replies;
+    for (int i = 0; i < n; ++i) {
+      replies.push_back(std::async(std::launch::async, [this] { return PostJson(JsonBody()); }));
+    }
+    return replies;
+  }
+
   ServerOptions options_ = [] {
     ServerOptions o;
     o.workers = 2;
@@ -233,6 +244,13 @@ void ExpectLocalized(const std::optional<HttpReply>& reply, v1::LocalizeResponse
   if (response->quality().status() == v1::Quality::SENSOR_ONLY) {
     EXPECT_EQ(response->correction().horizontal_m(), 0.0);
     EXPECT_NEAR(response->correction().rotation_deg(), 0.0, 1e-6);
+  }
+}
+
+void ExpectAllLocalized(std::vector<std::future<std::optional<HttpReply>>>* replies) {
+  for (auto& f : *replies) {
+    v1::LocalizeResponse response;
+    ExpectLocalized(f.get(), &response);
   }
 }
 
@@ -625,12 +643,8 @@ TEST_F(ServerTest, TimeoutsCloseStalledConnections) {
 
 TEST_F(ServerTest, QueueFullAnswers503WhileAcceptedRequestsSucceed) {
   Start();  // 2 workers + 2 waiting
-  gated_->Close();
   const std::string body = JsonBody();
-  std::vector<std::future<std::optional<HttpReply>>> accepted;
-  for (int i = 0; i < 4; ++i) {
-    accepted.push_back(std::async(std::launch::async, [&] { return PostJson(body); }));
-  }
+  auto accepted = SendHeld(4);
   ASSERT_TRUE(gated_->WaitEntered(2));
   // Up to 10 s: on a loaded 2-core machine the two queued uploads can take a while to arrive.
   for (int i = 0; i < 1000 && pool_->queue_depth() < 2; ++i) std::this_thread::sleep_for(10ms);
@@ -641,10 +655,7 @@ TEST_F(ServerTest, QueueFullAnswers503WhileAcceptedRequestsSucceed) {
     EXPECT_EQ(refused->Header("Retry-After"), "1");
   }
   gated_->Open();
-  for (auto& f : accepted) {
-    v1::LocalizeResponse response;
-    ExpectLocalized(f.get(), &response);
-  }
+  ExpectAllLocalized(&accepted);
   auto metrics = Fetch(port_, "GET", "/metrics");
   EXPECT_THAT(metrics->body,
               HasSubstr("citypose_rejected_requests_total{reason=\"queue_full\"} 3"));
@@ -653,12 +664,7 @@ TEST_F(ServerTest, QueueFullAnswers503WhileAcceptedRequestsSucceed) {
 
 TEST_F(ServerTest, QueuedRequestHears504AtItsDeadlineNotWhenAWorkerFrees) {
   Start();  // 2 workers + 2 waiting
-  gated_->Close();
-  const std::string body = JsonBody();
-  std::vector<std::future<std::optional<HttpReply>>> held;
-  for (int i = 0; i < 2; ++i) {
-    held.push_back(std::async(std::launch::async, [&] { return PostJson(body); }));
-  }
+  auto held = SendHeld(2);
   ASSERT_TRUE(gated_->WaitEntered(2));
   // Both workers are held (for up to the default 10 s deadline); this one waits in the queue.
   json quick = Request();
@@ -673,10 +679,7 @@ TEST_F(ServerTest, QueuedRequestHears504AtItsDeadlineNotWhenAWorkerFrees) {
   EXPECT_EQ(gated_->entered(), 2);
   EXPECT_EQ(pool_->queue_depth(), 0u);  // its place in the queue is free again
   gated_->Open();
-  for (auto& f : held) {
-    v1::LocalizeResponse response;
-    ExpectLocalized(f.get(), &response);
-  }
+  ExpectAllLocalized(&held);
   auto metrics = Fetch(port_, "GET", "/metrics");
   EXPECT_THAT(metrics->body,
               HasSubstr("citypose_rejected_requests_total{reason=\"deadline_in_queue\"} 1"));
