@@ -145,6 +145,7 @@ StatusOr<LocalizeResult> Localize(const LocalizeQuery& query, const CityMap& map
   // Every stage is tuned for photos of about 1024 px; a 12 MP phone photo would only cost more
   // (4032x3024: about 1 s instead of 0.1 s, and 0.5 GB) for the same pose. Larger photos are
   // resampled once, with the intrinsics.
+  clock.Mark("validate");
   cv::Mat image = query.image;
   PinholeCamera camera = query.camera;
   const int long_side = std::max(camera.width, camera.height);
@@ -152,8 +153,8 @@ StatusOr<LocalizeResult> Localize(const LocalizeQuery& query, const CityMap& map
     camera = query.camera.Scaled(static_cast<double>(options.max_image_long_side) / long_side);
     cv::resize(query.image, image, cv::Size(camera.width, camera.height), 0, 0, cv::INTER_AREA);
     result.counters["resampledFromLongSide"] = long_side;
+    clock.Mark("resample");
   }
-  clock.Mark("validate");
 
   // The neighbourhood in ENU about the sensor position: the camera is at (0, 0, height).
   if (Status status = clock.CheckBudget("map query"); !status.ok()) return status;

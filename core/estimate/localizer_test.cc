@@ -207,6 +207,9 @@ TEST(LocalizerTest, LargePhotosAreResampledWithTheirIntrinsics) {
   StatusOr<LocalizeResult> large = Localize(query, TestMap(), {});
   ASSERT_TRUE(large.ok()) << large.status().ToString();
   EXPECT_EQ(large->counters.at("resampledFromLongSide"), 2048);
+  bool timed = false;
+  for (const auto& [stage, ms] : large->timings_ms) timed |= stage == "resample";
+  EXPECT_TRUE(timed);
   EXPECT_EQ(large->status, LocalizeStatus::kOrientationOnly) << large->message;
   EXPECT_LT(RotationAngleBetweenDeg(large->world_from_cam, truth.world_from_cam), 0.5)
       << large->message;
