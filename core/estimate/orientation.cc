@@ -1,7 +1,6 @@
 #include "core/estimate/orientation.h"
 
 #include <Eigen/Cholesky>
-#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 #include <chrono>
 #include <cmath>
@@ -63,11 +62,8 @@ Eigen::Matrix3d RefineRotation(const std::vector<LineConstraint>& constraints,
   return r;
 }
 
-// The unit direction d minimising sum w (n . d)^2 (the lines' planes all contain d): the
-// eigenvector of the smallest eigenvalue of sum w n n^T, signed to agree with `near`.
-// *conditioning: the middle eigenvalue of the weight-normalised scatter, how far the planes are
-// from all being one plane (near 0: the lines nearly lie on one image line, and the direction
-// along it is not determined).
+// DirectionInPlanes (eq. 2's least squares) on a group's constraints, signed to agree with
+// `near`.
 Eigen::Vector3d DirectionFromPlanes(const std::vector<LineConstraint>& group,
                                     const Eigen::Vector3d& near, double* conditioning) {
   Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
@@ -76,11 +72,28 @@ Eigen::Vector3d DirectionFromPlanes(const std::vector<LineConstraint>& group,
     scatter += c.weight * c.normal * c.normal.transpose();
     total += c.weight;
   }
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver(scatter);
-  Eigen::Vector3d d = solver.eigenvectors().col(0);
+  Eigen::Vector3d d = DirectionInPlanes(scatter, total, conditioning);
   if (d.dot(near) < 0.0) d = -d;
-  *conditioning = total > 0.0 ? solver.eigenvalues()(1) / total : 0.0;
   return d;
+}
+
+// The constraints' world directions, parallel ones (within 1 degree) as one: the index of each
+// constraint's direction in *directions.
+std::vector<int> GroupByDirection(const std::vector<LineConstraint>& constraints,
+                                  std::vector<Eigen::Vector3d>* directions) {
+  const double cos_parallel = std::cos(DegToRad(1.0));
+  directions->clear();
+  std::vector<int> group(constraints.size());
+  for (size_t i = 0; i < constraints.size(); ++i) {
+    size_t g = 0;
+    while (g < directions->size() &&
+           !(std::abs((*directions)[g].dot(constraints[i].direction)) > cos_parallel)) {
+      ++g;
+    }
+    if (g == directions->size()) directions->push_back(constraints[i].direction.normalized());
+    group[i] = static_cast<int>(g);
+  }
+  return group;
 }
 
 // Each direction on its own, then the frame (Wahba). Groups are the constraints' world
@@ -89,20 +102,10 @@ Eigen::Vector3d DirectionFromPlanes(const std::vector<LineConstraint>& group,
 std::optional<Eigen::Matrix3d> RefineByVanishingDirections(
     const std::vector<LineConstraint>& constraints, const Eigen::Matrix3d& world_from_cam,
     int min_group_lines, double max_deg, double group_prior_lines, double min_conditioning) {
-  std::vector<std::vector<LineConstraint>> groups;
   std::vector<Eigen::Vector3d> group_direction;
-  const double cos_parallel = std::cos(DegToRad(1.0));
-  for (const LineConstraint& c : constraints) {
-    size_t g = 0;
-    for (; g < groups.size(); ++g) {
-      if (std::abs(group_direction[g].dot(c.direction)) > cos_parallel) break;
-    }
-    if (g == groups.size()) {
-      groups.emplace_back();
-      group_direction.push_back(c.direction.normalized());
-    }
-    groups[g].push_back(c);
-  }
+  const std::vector<int> group_of = GroupByDirection(constraints, &group_direction);
+  std::vector<std::vector<LineConstraint>> groups(group_direction.size());
+  for (size_t i = 0; i < constraints.size(); ++i) groups[group_of[i]].push_back(constraints[i]);
   std::vector<DirectionPair> pairs;
   const double cos_max = std::cos(DegToRad(max_deg));
   for (size_t g = 0; g < groups.size(); ++g) {
@@ -270,23 +273,10 @@ bool RefineOrientationJointly(const std::vector<LineSegment>& segments, const Pi
     // Each world direction's constraints sum to one weight: a direction counts alike however
     // many lines it has.
     std::vector<LineConstraint> normalised = constraints;
-    const double cos_parallel = std::cos(DegToRad(1.0));
     std::vector<Eigen::Vector3d> directions;
-    std::vector<double> totals;
-    std::vector<int> group(constraints.size());
-    for (size_t i = 0; i < constraints.size(); ++i) {
-      size_t g = 0;
-      while (g < directions.size() &&
-             !(std::abs(directions[g].dot(constraints[i].direction)) > cos_parallel)) {
-        ++g;
-      }
-      if (g == directions.size()) {
-        directions.push_back(constraints[i].direction);
-        totals.push_back(0.0);
-      }
-      totals[g] += constraints[i].weight;
-      group[i] = static_cast<int>(g);
-    }
+    const std::vector<int> group = GroupByDirection(constraints, &directions);
+    std::vector<double> totals(directions.size(), 0.0);
+    for (size_t i = 0; i < constraints.size(); ++i) totals[group[i]] += constraints[i].weight;
     for (size_t i = 0; i < normalised.size(); ++i) normalised[i].weight /= totals[group[i]];
     return RefineRotation(normalised, r, options.joint_gauss_newton_iterations, options.joint_loss,
                           loss_scale);

@@ -36,8 +36,7 @@ double AngleToVanishingPointDeg(const LineSegment& s, const Eigen::Vector3d& v) 
   return RadToDeg(std::acos(std::clamp(c, 0.0, 1.0)));
 }
 
-// Least-squares direction minimising sum w (n . d)^2 over |d| = 1: the eigenvector of the
-// smallest eigenvalue of sum w n n^T.
+// DirectionInPlanes on the inliers, weights length^weight_power.
 Eigen::Vector3d RefineDirection(const std::vector<Candidate>& candidates,
                                 const std::vector<int>& inliers, double weight_power) {
   Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
@@ -45,8 +44,7 @@ Eigen::Vector3d RefineDirection(const std::vector<Candidate>& candidates,
     const double w = std::pow(candidates[k].weight, weight_power);
     scatter += w * candidates[k].normal * candidates[k].normal.transpose();
   }
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver(scatter);
-  return solver.eigenvectors().col(0);
+  return DirectionInPlanes(scatter);
 }
 
 }  // namespace
@@ -78,6 +76,15 @@ bool VerticalOptions::IsValid(std::string* error) const {
     return fail("vertical refine_weight_power must be in [0, 4]");
   }
   return true;
+}
+
+Eigen::Vector3d DirectionInPlanes(const Eigen::Matrix3d& scatter, double total_weight,
+                                  double* conditioning) {
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver(scatter);
+  if (conditioning != nullptr) {
+    *conditioning = total_weight > 0.0 ? solver.eigenvalues()(1) / total_weight : 0.0;
+  }
+  return solver.eigenvectors().col(0);
 }
 
 Eigen::Vector3d InterpretationPlaneNormal(const LineSegment& segment, const PinholeCamera& camera) {

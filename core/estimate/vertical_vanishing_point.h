@@ -80,6 +80,14 @@ struct VerticalEstimate {
 // The plane normal of eq. 1 for a segment (unit, camera frame); zero for a degenerate segment.
 Eigen::Vector3d InterpretationPlaneNormal(const LineSegment& segment, const PinholeCamera& camera);
 
+// The least-squares form of eq. 2: the unit direction d minimising sum w (n . d)^2 over the
+// planes' normals n, given their weighted scatter sum w n n^T: its smallest eigenvalue's
+// eigenvector (sign arbitrary). *conditioning, when not null: the middle eigenvalue over
+// `total_weight`, how far the planes are from all being one plane (near 0: the lines nearly lie
+// on one image line, and the direction along it is not determined).
+Eigen::Vector3d DirectionInPlanes(const Eigen::Matrix3d& scatter, double total_weight = 1.0,
+                                  double* conditioning = nullptr);
+
 // Never fails on data: too few lines give found = false and a reason. InvalidArgument only for
 // invalid options, camera or a sensor rotation that is not finite.
 StatusOr<VerticalEstimate> EstimateVerticalVanishingPoint(
