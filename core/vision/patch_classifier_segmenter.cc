@@ -778,40 +778,40 @@ void RefineClassByColour(const cv::Mat& bgr_u8, size_t class_index, double power
   }
   constexpr int kLevels = 8;  // per channel: 512 bins for ~10^4 pixels
   constexpr int kBins = kLevels * kLevels * kLevels;
-  cv::Mat& sky = maps[class_index];
-  const int rows = sky.rows, cols = sky.cols;
-  std::vector<double> h_sky(kBins, 0.0), h_rest(kBins, 0.0);
+  cv::Mat& target = maps[class_index];
+  const int rows = target.rows, cols = target.cols;
+  std::vector<double> h_class(kBins, 0.0), h_rest(kBins, 0.0);
   cv::Mat bins(rows, cols, CV_16U);
-  double sky_mass = 0.0;
+  double class_mass = 0.0;
   for (int y = 0; y < rows; ++y) {
     const cv::Vec3b* c = bgr_u8.ptr<cv::Vec3b>(y);
-    const float* p = sky.ptr<float>(y);
+    const float* p = target.ptr<float>(y);
     uint16_t* b = bins.ptr<uint16_t>(y);
     for (int x = 0; x < cols; ++x) {
       b[x] = static_cast<uint16_t>((c[x][0] * kLevels / 256) * kLevels * kLevels +
                                    (c[x][1] * kLevels / 256) * kLevels + c[x][2] * kLevels / 256);
-      h_sky[b[x]] += p[x];
+      h_class[b[x]] += p[x];
       h_rest[b[x]] += 1.0 - p[x];
-      sky_mass += p[x];
+      class_mass += p[x];
     }
   }
   const double n = static_cast<double>(rows) * cols;
-  if (sky_mass < 0.01 * n || sky_mass > 0.99 * n) return;  // too little to model either side
+  if (class_mass < 0.01 * n || class_mass > 0.99 * n) return;  // too little to model either side
   std::vector<float> ratio(kBins);
   for (int k = 0; k < kBins; ++k) {
-    const double l_sky = (h_sky[k] + 0.5) / (sky_mass + 0.5 * kBins);
-    const double l_rest = (h_rest[k] + 0.5) / (n - sky_mass + 0.5 * kBins);
-    ratio[k] = static_cast<float>(std::pow(l_sky / l_rest, power));
+    const double l_class = (h_class[k] + 0.5) / (class_mass + 0.5 * kBins);
+    const double l_rest = (h_rest[k] + 0.5) / (n - class_mass + 0.5 * kBins);
+    ratio[k] = static_cast<float>(std::pow(l_class / l_rest, power));
   }
   for (int y = 0; y < rows; ++y) {
     const uint16_t* b = bins.ptr<uint16_t>(y);
-    float* ps = sky.ptr<float>(y);
+    float* pc = target.ptr<float>(y);
     for (int x = 0; x < cols; ++x) {
-      const float old_sky = ps[x];
+      const float old_p = pc[x];
       const float r = ratio[b[x]];
-      const float new_sky = old_sky * r / (old_sky * r + (1.0f - old_sky));
-      const float scale = old_sky < 1.0f ? (1.0f - new_sky) / (1.0f - old_sky) : 0.0f;
-      ps[x] = new_sky;
+      const float new_p = old_p * r / (old_p * r + (1.0f - old_p));
+      const float scale = old_p < 1.0f ? (1.0f - new_p) / (1.0f - old_p) : 0.0f;
+      pc[x] = new_p;
       for (size_t m = 0; m < maps.size(); ++m) {
         if (m != class_index) maps[m].ptr<float>(y)[x] *= scale;
       }
@@ -829,11 +829,16 @@ StatusOr<SegmentationResult> PatchClassifierSegmenter::Segment(const cv::Mat& bg
     auto maps =
         OutputProbabilities(*forest_, features, temperature_, vote_floor_, smoothing_sigma_cells_);
     const int factor = options_.edge_refinement_factor;
+    // The photo at the served maps' size: the guided filter's guide and the colour steps' pixels.
+    const cv::Size served =
+        factor > 0 ? cv::Size(features.grid_size.width * factor, features.grid_size.height * factor)
+                   : features.grid_size;
+    cv::Mat colours;
+    cv::resize(features.working_bgr, colours, served, 0, 0, cv::INTER_AREA);
     if (factor > 0) {
-      const cv::Size fine(features.grid_size.width * factor, features.grid_size.height * factor);
+      const cv::Size fine = served;
       cv::Mat guide;
-      cv::resize(features.working_bgr, guide, fine, 0, 0, cv::INTER_AREA);
-      guide.convertTo(guide, CV_32F, 1.0 / 255.0);
+      colours.convertTo(guide, CV_32F, 1.0 / 255.0);
       cv::Ptr<cv::ximgproc::GuidedFilter> filter =
           cv::ximgproc::createGuidedFilter(guide, factor, options_.edge_refinement_eps);
       cv::Mat sum = cv::Mat::zeros(fine, CV_32F);
@@ -849,13 +854,9 @@ StatusOr<SegmentationResult> PatchClassifierSegmenter::Segment(const cv::Mat& bg
       for (cv::Mat& m : maps) cv::divide(m, sum, m);
       result.working_size = fine;
     }
-    if (options_.sky_colour_power > 0.0 || options_.vegetation_colour_power > 0.0) {
-      cv::Mat colours;
-      cv::resize(features.working_bgr, colours, maps[0].size(), 0, 0, cv::INTER_AREA);
-      // Forest outputs 2 and 3: sky, vegetation.
-      RefineClassByColour(colours, 2, options_.sky_colour_power, maps);
-      RefineClassByColour(colours, 3, options_.vegetation_colour_power, maps);
-    }
+    // Forest outputs 2 and 3: sky, vegetation (a power of 0 is a no-op).
+    RefineClassByColour(colours, 2, options_.sky_colour_power, maps);
+    RefineClassByColour(colours, 3, options_.vegetation_colour_power, maps);
     const cv::Size map_size = maps[0].size();
     // Outputs: other, wall, sky, vegetation, ground, window. Façade = wall + window.
     result.probabilities[0] = maps[0];
