@@ -2,8 +2,8 @@
 
 #include <fstream>
 
-#include "core/map/in_memory_tile_source.h"
 #include "core/estimate/segmenter_probability.h"
+#include "core/map/in_memory_tile_source.h"
 #include "core/map/map_pack.h"
 #include "core/vision/patch_classifier_segmenter.h"
 #include "proto/map_file.h"
@@ -19,6 +19,18 @@ bool LooksLikeMapPack(const std::string& path) {
 }
 
 }  // namespace
+
+std::string ResolveFacadeModel(const std::string& flag,
+                               const std::vector<std::string>& search_dirs) {
+  if (flag == "none") return "";
+  if (flag != "auto") return flag;
+  for (const std::string& dir : search_dirs) {
+    const std::string path =
+        dir.empty() ? kDefaultPatchModelRelativePath : dir + "/" + kDefaultPatchModelRelativePath;
+    if (std::ifstream(path).good()) return path;
+  }
+  return "";
+}
 
 StatusOr<std::unique_ptr<CityMapBackend>> CityMapBackend::FromSource(
     std::shared_ptr<const TileSource> source, std::string name,

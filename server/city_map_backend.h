@@ -21,6 +21,13 @@ struct CityMapBackendOptions {
   std::string facade_model;
 };
 
+// The --facade-model flag of the server and citypose-localize as a model path: "none" -> empty
+// (no classifier), "auto" -> the repository's model (kDefaultPatchModelRelativePath) under the
+// first of `search_dirs` that has it ("" = the working directory; empty when none has it),
+// anything else as given.
+std::string ResolveFacadeModel(const std::string& flag,
+                               const std::vector<std::string>& search_dirs);
+
 class CityMapBackend final : public Backend {
  public:
   // `path`: a map pack (recognised by its magic bytes) or anything ImportMapFile reads

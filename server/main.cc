@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
+#include "core/vision/patch_classifier_segmenter.h"
 #include "server/api_keys.h"
 #include "server/city_map_backend.h"
 #include "server/http_server.h"
@@ -148,16 +149,13 @@ int main(int argc, char** argv) {
   const auto load_start = std::chrono::steady_clock::now();
   citypose::server::CityMapBackendOptions backend_options;
   backend_options.cache_bytes = cache_mb << 20;
-  if (facade_model == "auto") {
-    const char* kDefaultModel = "models/patch_segmenter.yml.gz";
-    facade_model = std::ifstream(kDefaultModel).good() ? kDefaultModel : "none";
-    if (facade_model == "none") {
-      Log({{"event", "facade_model_not_found"},
-           {"looked_for", kDefaultModel},
-           {"effect", "positions are not corrected (ORIENTATION_ONLY); pass --facade-model FILE"}});
-    }
+  backend_options.facade_model = citypose::server::ResolveFacadeModel(facade_model, {""});
+  if (facade_model == "auto" && backend_options.facade_model.empty()) {
+    Log({{"event", "facade_model_not_found"},
+         {"looked_for", citypose::kDefaultPatchModelRelativePath},
+         {"effect", "positions are not corrected (ORIENTATION_ONLY); pass --facade-model FILE"}});
   }
-  if (facade_model != "none") backend_options.facade_model = facade_model;
+  facade_model = backend_options.facade_model.empty() ? "none" : backend_options.facade_model;
   auto backend = citypose::server::CityMapBackend::Load(options.map_path, backend_options);
   if (!backend.ok()) return Fail("cannot load --map: " + backend.status().ToString());
   const auto map = (*backend)->map_info();

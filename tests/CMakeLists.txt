@@ -9,6 +9,7 @@ add_executable(integration_server_test ${CMAKE_CURRENT_SOURCE_DIR}/integration/s
 target_link_libraries(integration_server_test PRIVATE citypose_test_http citypose_http
                       citypose_server_backend citypose_proto_pb opencv_imgcodecs opencv_imgproc
                       GTest::gtest GTest::gtest_main GTest::gmock)
+target_compile_definitions(integration_server_test PRIVATE CITYPOSE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 citypose_set_warnings(integration_server_test)
 gtest_discover_tests(integration_server_test TEST_PREFIX "integration/server_test."
                      DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)

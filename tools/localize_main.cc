@@ -312,17 +312,12 @@ int Run(const CliOptions& cli) {
   const server::ServerOptions server_defaults;
 
   server::CityMapBackendOptions backend_options;
-  std::string facade_model = cli.facade_model;
-  if (facade_model == "auto") {
-    // As the server's auto (under the working directory), then the source tree's, so the tool
-    // also finds the repository's classifier when run from a build directory.
-    const std::string in_cwd = "models/patch_segmenter.yml.gz";
-    const std::string in_source = std::string(CITYPOSE_SOURCE_DIR) + "/" + in_cwd;
-    facade_model = std::ifstream(in_cwd).good()      ? in_cwd
-                   : std::ifstream(in_source).good() ? in_source
-                                                     : "none";
-  }
-  if (facade_model != "none") backend_options.facade_model = facade_model;
+  // As the server's auto (under the working directory), then the source tree's, so the tool
+  // also finds the repository's classifier when run from a build directory.
+  backend_options.facade_model =
+      server::ResolveFacadeModel(cli.facade_model, {"", CITYPOSE_SOURCE_DIR});
+  const std::string facade_model =
+      backend_options.facade_model.empty() ? "none" : backend_options.facade_model;
 
   // The request first: a malformed one is answered without the seconds a big map takes.
   ApiErrorOr<LoadedRequest> request = LoadRequest(cli);

@@ -17,6 +17,8 @@
 
 #include "citypose/v1/localize.pb.h"
 #include "core/map/map_pack.h"
+#include "core/vision/patch_classifier_segmenter.h"
+#include "core/vision/patch_classifier_segmenter.h"
 #include "proto/localize_codec.h"
 #include "proto/map_file.h"
 #include "server/city_map_backend.h"
@@ -770,6 +772,17 @@ TEST_F(ServerTest, ShutdownCancelsWhatOutlivesTheDrain) {
   EXPECT_FALSE(http_->Shutdown(300ms));
   EXPECT_LT(std::chrono::steady_clock::now() - start, 3s);
   EXPECT_TRUE(gated_->WaitCancelled(1, 5s));
+}
+
+TEST(ResolveFacadeModelTest, NoneAutoAndAPath) {
+  EXPECT_EQ(ResolveFacadeModel("none", {""}), "");
+  EXPECT_EQ(ResolveFacadeModel("/some/model.yml.gz", {}), "/some/model.yml.gz");
+  // auto: the first directory that has models/patch_segmenter.yml.gz, else nothing.
+  const std::string missing =
+      ::testing::TempDir() + "/citypose_no_models_" + std::to_string(::getpid());
+  EXPECT_EQ(ResolveFacadeModel("auto", {missing}), "");
+  EXPECT_EQ(ResolveFacadeModel("auto", {missing, CITYPOSE_SOURCE_DIR}),
+            std::string(CITYPOSE_SOURCE_DIR) + "/" + kDefaultPatchModelRelativePath);
 }
 
 TEST(ServerMapPackTest, AMapPackServesTheSameCity) {
