@@ -69,81 +69,6 @@ void ErrorRow(const char* label, const std::vector<double>& e) {
               share(4), Quantile(e, 0.5));
 }
 
-// Fits TranslationConfidenceCalibration to the true-rotation runs by log loss against "the most
-// likely position is within 2 m", prints it and what it does at the 0.5 threshold.
-void FitConfidence(const std::vector<Row>& rows) {
-  if (rows.size() < 10) {
-    std::printf("\n--fit-confidence: %zu scenes are too few to fit\n", rows.size());
-    return;
-  }
-  const auto loss_of = [&rows](const TranslationConfidenceCalibration& c) {
-    double loss = 0.0;
-    for (const Row& r : rows) {
-      const double p =
-          std::clamp(c.Confidence(r.margin, r.deficit, r.agreement), 1e-4, 1.0 - 1e-4);
-      loss -= r.truth_rot_m < 2.0 ? std::log(p) : std::log(1.0 - p);
-    }
-    return loss;
-  };
-  // Coordinate descent over log grids (the loss is not convex in the centres): each of the six
-  // numbers in turn takes its best grid value, three sweeps.
-  struct Axis {
-    double TranslationConfidenceCalibration::*field;
-    double lo, hi;
-  };
-  const std::vector<Axis> axes = {
-      {&TranslationConfidenceCalibration::margin_center, 0.2, 60.0},
-      {&TranslationConfidenceCalibration::margin_scale, 0.1, 30.0},
-      {&TranslationConfidenceCalibration::deficit_center, 1.0, 120.0},
-      {&TranslationConfidenceCalibration::deficit_scale, 0.25, 40.0},
-      {&TranslationConfidenceCalibration::agreement_center, 0.01, 0.9},
-      {&TranslationConfidenceCalibration::agreement_scale, 0.005, 0.5}};
-  TranslationConfidenceCalibration best;
-  best.agreement_center = 0.2;
-  best.agreement_scale = 0.05;
-  double best_loss = loss_of(best);
-  for (int sweep = 0; sweep < 3; ++sweep) {
-    for (const Axis& axis : axes) {
-      for (int i = 0; i < 64; ++i) {
-        TranslationConfidenceCalibration c = best;
-        c.*axis.field = axis.lo * std::pow(axis.hi / axis.lo, i / 63.0);
-        const double loss = loss_of(c);
-        if (loss < best_loss) {
-          best_loss = loss;
-          best = c;
-        }
-      }
-    }
-  }
-  int localized = 0, good = 0, worse = 0;
-  std::printf("\n| min_confidence | localized | within 2 m | worse than the sensor |\n|---|---|---|---|\n");
-  for (double threshold : {0.5, 0.6, 0.7, 0.8, 0.9, 0.95}) {
-    localized = good = worse = 0;
-    for (const Row& r : rows) {
-      if (best.Confidence(r.margin, r.deficit, r.agreement) < threshold) continue;
-      ++localized;
-      good += r.truth_rot_m < 2.0;
-      worse += r.truth_rot_m > r.sensor_m;
-    }
-    std::printf("| %.2f | %d | %d | %d |\n", threshold, localized, good, worse);
-  }
-  localized = good = worse = 0;
-  for (const Row& r : rows) {
-    if (best.Confidence(r.margin, r.deficit, r.agreement) < 0.5) continue;
-    ++localized;
-    good += r.truth_rot_m < 2.0;
-    worse += r.truth_rot_m > r.sensor_m;
-  }
-  std::printf(
-      "\nfitted confidence (log loss %.3f per scene, target: most likely position < 2 m):\n"
-      "  margin_center %.3f  margin_scale %.3f  deficit_center %.3f  deficit_scale %.3f\n"
-      "  agreement_center %.3f  agreement_scale %.3f\n"
-      "  at confidence >= 0.5: %d of %zu localized, %d of them within 2 m, %d worse than the "
-      "sensor\n",
-      best_loss / rows.size(), best.margin_center, best.margin_scale, best.deficit_center,
-      best.deficit_scale, best.agreement_center, best.agreement_scale, localized, rows.size(),
-      good, worse);
-}
 
 // Thread CPU time: wall time on a shared, loaded machine measures the neighbours' compiles.
 double ThreadCpuMs() {
@@ -166,13 +91,11 @@ int Run(int argc, char** argv) {
     else if (a == "--segmenter")
       segmenter_model = argv[i + 1];
   }
-  // --fit-confidence: also fit TranslationConfidenceCalibration on these scenes (flag, no value).
-  bool fit_confidence = false;
-  for (int i = 1; i < argc; ++i) fit_confidence |= std::string(argv[i]) == "--fit-confidence";
   if (map_path.empty() || scenes.empty()) {
     std::fprintf(stderr,
-                 "usage: %s --map FILE.osm.pbf --scenes DIR [--count N] [--segmenter MODEL] "
-                 "[--fit-confidence]\n",
+                 "usage: %s --map FILE.osm.pbf --scenes DIR [--count N] [--segmenter MODEL]\n"
+                 "(the confidence is fitted by citypose-fit-confidence on citypose-eval's "
+                 "eval.csv)\n",
                  argv[0]);
     return 2;
   }
@@ -368,7 +291,6 @@ int Run(int argc, char** argv) {
     }
     std::printf("| [%.2f, %.2f) | %d | %d | %d |\n", lo, std::min(hi, 1.0), n, n1, n2);
   }
-  if (fit_confidence) FitConfidence(rows);
   std::printf("\n| stage | median ms | p95 ms |\n|---|---|---|\n");
   for (const auto& [stage, v] : stage_ms) {
     std::printf("| %s | %.1f | %.1f |\n", stage.c_str(), Quantile(v, 0.5), Quantile(v, 0.95));

@@ -30,6 +30,7 @@
 #include <memory>
 #include <mutex>
 #include <opencv2/imgcodecs.hpp>
+#include <set>
 #include <string>
 #include <thread>
 #include <vector>
@@ -105,6 +106,11 @@ struct SceneOutcome {
   double confidence = 0.0;
   double log_likelihood = 0.0;
   double localize_ms = 0.0;
+  // The translation's most likely position's error, also when it was unsure (-1: none), and
+  // the estimator's counters (what its confidence is made of, among others): what a better
+  // confidence gate is fitted on.
+  double most_likely_position_m = -1.0;
+  std::map<std::string, double> counters;
   std::vector<std::pair<std::string, double>> timings_ms;
   LatLon position;  // the estimate
   double height_above_ground_m = kDefaultCameraHeightM;
@@ -205,6 +211,11 @@ SceneOutcome EvaluateScene(const std::string& dir, const std::string& name, cons
     out.confidence = result->confidence;
     out.log_likelihood = result->log_likelihood;
     out.timings_ms = result->timings_ms;
+    if (result->most_likely.has_value()) {
+      out.most_likely_position_m =
+          eval::PositionErrorM(result->most_likely->position, scene->truth.position);
+    }
+    out.counters = result->counters;
   }
   out.rotation_deg = eval::RotationErrorDeg(out.world_from_cam, scene->truth.world_from_cam);
   out.position_m = eval::PositionErrorM(out.position, scene->truth.position);
@@ -231,8 +242,15 @@ bool WriteCsv(const std::string& path, const std::vector<SceneOutcome>& outcomes
               const std::vector<std::string>& stages) {
   std::ofstream csv(path);
   csv << "scene,status,sensor_rotation_error_deg,sensor_position_error_m,rotation_error_deg,"
-         "position_error_m,confidence,log_likelihood,localize_ms,width,height";
+         "position_error_m,confidence,log_likelihood,localize_ms,width,height,"
+         "most_likely_position_error_m";
   for (const std::string& s : stages) csv << "," << CsvField("ms_" + s);
+  // One column per counter any scene reported (empty where a scene did not).
+  std::set<std::string> counters;
+  for (const SceneOutcome& o : outcomes) {
+    for (const auto& [name, value] : o.counters) counters.insert(name);
+  }
+  for (const std::string& c : counters) csv << "," << CsvField(c);
   csv << ",message\n";
   for (const SceneOutcome& o : outcomes) {
     csv << CsvField(o.name) << "," << o.status;
@@ -240,9 +258,9 @@ bool WriteCsv(const std::string& path, const std::vector<SceneOutcome>& outcomes
       csv << "," << Num(o.sensor_rotation_deg) << "," << Num(o.sensor_position_m) << ","
           << Num(o.rotation_deg) << "," << Num(o.position_m) << "," << Num(o.confidence) << ","
           << Num(o.log_likelihood, "%.3f") << "," << Num(o.localize_ms, "%.2f") << "," << o.width
-          << "," << o.height;
+          << "," << o.height << "," << Num(o.most_likely_position_m);
     } else {
-      csv << ",,,,,,,,,";
+      csv << ",,,,,,,,,,";
     }
     for (const std::string& s : stages) {
       csv << ",";
@@ -252,6 +270,10 @@ bool WriteCsv(const std::string& path, const std::vector<SceneOutcome>& outcomes
           break;
         }
       }
+    }
+    for (const std::string& c : counters) {
+      csv << ",";
+      if (const auto it = o.counters.find(c); it != o.counters.end()) csv << Num(it->second);
     }
     csv << "," << CsvField(o.message) << "\n";
   }

@@ -61,6 +61,9 @@ using wire::ApiErrorOr;
 // the two tools' pictures read alike (a lighter blue: it has to stand out on façades and sky).
 const cv::Scalar kSensorColour(40, 40, 230);
 const cv::Scalar kEstimateColour(255, 170, 0);
+// The translation's most likely pose when it was unsure (the estimate then keeps the sensor
+// position): drawn so a user sees what the estimator did not dare to answer.
+const cv::Scalar kUnsureColour(0, 200, 255);
 const cv::Scalar kWhite(255, 255, 255);
 const cv::Scalar kBlack(0, 0, 0);
 
@@ -186,7 +189,8 @@ void Text(cv::Mat* img, const std::string& text, cv::Point at, double scale,
 // Top-down footprints round the two poses, north up, each pose as a dot and a view wedge: shows
 // which way the correction moved the camera, which the outlines alone hide.
 void DrawMapInset(const SceneGeometry& geometry, const PinholeCamera& camera,
-                  const CameraPose& sensor, const CameraPose& estimate, cv::Mat* image) {
+                  const CameraPose& sensor, const CameraPose& estimate,
+                  const std::optional<CameraPose>& unsure, cv::Mat* image) {
   const int size = std::max(120, std::min(image->cols, image->rows) / 3);
   const int margin = std::max(6, size / 30);
   const cv::Rect where(image->cols - size - margin, image->rows - size - margin, size, size);
@@ -194,8 +198,14 @@ void DrawMapInset(const SceneGeometry& geometry, const PinholeCamera& camera,
   cv::Mat inset(size, size, CV_8UC3, cv::Scalar(245, 245, 245));
   const Eigen::Vector2d s = sensor.cam_in_world.head<2>();
   const Eigen::Vector2d e = estimate.cam_in_world.head<2>();
-  const Eigen::Vector2d centre = 0.5 * (s + e);
-  const double extent = std::max(120.0, (s - e).norm() + 60.0);  // metres across
+  Eigen::Vector2d lo = s.cwiseMin(e);
+  Eigen::Vector2d hi = s.cwiseMax(e);
+  if (unsure.has_value()) {
+    lo = lo.cwiseMin(unsure->cam_in_world.head<2>());
+    hi = hi.cwiseMax(unsure->cam_in_world.head<2>());
+  }
+  const Eigen::Vector2d centre = 0.5 * (lo + hi);
+  const double extent = std::max(120.0, (hi - lo).norm() + 60.0);  // metres across
   const double scale = size / extent;
   auto to_px = [&](const Eigen::Vector2d& p) {
     return cv::Point(static_cast<int>(std::lround((p.x() - centre.x()) * scale + size / 2.0)),
@@ -226,6 +236,7 @@ void DrawMapInset(const SceneGeometry& geometry, const PinholeCamera& camera,
     cv::circle(inset, c, 4, colour, cv::FILLED, cv::LINE_AA);
   };
   wedge(sensor, kSensorColour);
+  if (unsure.has_value()) wedge(*unsure, kUnsureColour);
   wedge(estimate, kEstimateColour);
   const int bar = static_cast<int>(std::lround(20.0 * scale));
   cv::line(inset, {8, size - 10}, {8 + bar, size - 10}, kBlack, 2);
@@ -251,6 +262,11 @@ Status WriteOverlay(const std::string& path, const server::CityMapBackend& backe
       PoseInFrame(frame, sensor.position, sensor.height_above_ground_m, sensor.world_from_cam);
   const CameraPose estimate_pose =
       PoseInFrame(frame, result.position, result.height_above_ground_m, result.world_from_cam);
+  std::optional<CameraPose> unsure_pose;
+  if (result.status != LocalizeStatus::kLocalized && result.most_likely.has_value()) {
+    unsure_pose = PoseInFrame(frame, result.most_likely->position, result.height_above_ground_m,
+                              result.most_likely->world_from_cam);
+  }
 
   cv::Mat out;
   if (photo.channels() == 1) {
@@ -262,11 +278,17 @@ Status WriteOverlay(const std::string& path, const server::CityMapBackend& backe
   if (Status s = DrawModelOutline(*geometry, sensor_pose, camera, kSensorColour, &out); !s.ok()) {
     return s;
   }
+  if (unsure_pose.has_value()) {
+    if (Status s = DrawModelOutline(*geometry, *unsure_pose, camera, kUnsureColour, &out);
+        !s.ok()) {
+      return s;
+    }
+  }
   if (Status s = DrawModelOutline(*geometry, estimate_pose, camera, kEstimateColour, &out);
       !s.ok()) {
     return s;
   }
-  DrawMapInset(*geometry, camera, sensor_pose, estimate_pose, &out);
+  DrawMapInset(*geometry, camera, sensor_pose, estimate_pose, unsure_pose, &out);
 
   // Legend, scaled with the photo so it stays legible on 4000-pixel phone images.
   const double font = std::clamp(out.cols / 1600.0, 0.4, 1.6);
@@ -274,8 +296,14 @@ Status WriteOverlay(const std::string& path, const server::CityMapBackend& backe
   char confidence[64];
   std::snprintf(confidence, sizeof(confidence), "%s, confidence %.2f",
                 LocalizeStatusName(result.status), result.confidence);
-  const std::vector<std::pair<std::string, cv::Scalar>> rows = {
+  std::vector<std::pair<std::string, cv::Scalar>> rows = {
       {"sensor pose", kSensorColour}, {std::string("estimate: ") + confidence, kEstimateColour}};
+  if (unsure_pose.has_value()) {
+    char distance[96];
+    std::snprintf(distance, sizeof(distance), "most likely, not returned (%.1f m from the sensor)",
+                  (unsure_pose->cam_in_world - sensor_pose.cam_in_world).head<2>().norm());
+    rows.emplace_back(distance, kUnsureColour);
+  }
   int width = 0;
   for (const auto& [label, colour] : rows) {
     int baseline = 0;

@@ -62,6 +62,14 @@ struct LocalizeResult {
   Eigen::Matrix3d world_from_cam = Eigen::Matrix3d::Identity();  // ENU at `position`
   double log_likelihood = 0.0;
   double confidence = 0.0;  // 0..1
+  // The translation stage's most likely pose, also when it was unsure and `position` is the
+  // sensor's: evaluations measure how often the confidence gate rejects a right answer, and
+  // overlays draw the guess the estimator did not dare to return.
+  struct MostLikelyPose {
+    LatLon position;
+    Eigen::Matrix3d world_from_cam = Eigen::Matrix3d::Identity();
+  };
+  std::optional<MostLikelyPose> most_likely;
   // Why the status is what it is, in one sentence (e.g. "too few vertical line segments").
   std::string message;
   // Per-stage wall times in milliseconds, in pipeline order.

@@ -81,6 +81,13 @@ bool LocalizerOptions::IsValid(std::string* error) const {
     }
     return false;
   }
+  if (!(default_horizontal_accuracy_m > 0.0 && default_horizontal_accuracy_m <= 1000.0) ||
+      !(min_horizontal_accuracy_m > 0.0 && min_horizontal_accuracy_m <= 1000.0)) {
+    if (error != nullptr) {
+      *error = "default_horizontal_accuracy_m and min_horizontal_accuracy_m must be in (0, 1000]";
+    }
+    return false;
+  }
   if (max_image_long_side < 0 || (max_image_long_side > 0 && max_image_long_side < 64)) {
     if (error != nullptr) *error = "max_image_long_side must be 0 (off) or >= 64";
     return false;
@@ -225,9 +232,14 @@ StatusOr<LocalizeResult> Localize(const LocalizeQuery& query, const CityMap& map
   clock.Mark("segmentation");
   if (Status status = clock.CheckBudget("translation"); !status.ok()) return status;
   const auto budget = [&clock](const char* stage) { return clock.CheckBudget(stage); };
+  TranslationOptions translation_options = options.translation;
+  translation_options.sensor_accuracy_m =
+      query.sensor.horizontal_accuracy_m.has_value()
+          ? std::max(*query.sensor.horizontal_accuracy_m, options.min_horizontal_accuracy_m)
+          : options.default_horizontal_accuracy_m;
   StatusOr<TranslationEstimate> translation = EstimateTranslation(
       image, *probability, camera, result.world_from_cam, query.sensor.height_above_ground_m,
-      Eigen::Vector2d::Zero(), *local, options.translation, budget);
+      Eigen::Vector2d::Zero(), *local, translation_options, budget);
   if (!translation.ok()) return translation.status();
   for (const auto& [stage, ms] : translation->timings_ms) result.timings_ms.emplace_back(stage, ms);
   clock.Restart();
@@ -238,13 +250,15 @@ StatusOr<LocalizeResult> Localize(const LocalizeQuery& query, const CityMap& map
   result.log_likelihood = translation->log_likelihood;
   result.confidence = translation->confidence;
   result.message += "; " + translation->message;
+  const Wgs84Point most_likely =
+      local->frame.Wgs84FromEnu({translation->position.x(), translation->position.y(), 0.0});
+  result.most_likely = LocalizeResult::MostLikelyPose{LatLon{most_likely.lat, most_likely.lon},
+                                                      translation->world_from_cam};
   if (translation->localized) {
     result.status = LocalizeStatus::kLocalized;
     // The ENU frame at the new position differs from the sensor's by the meridian convergence
     // over < 30 m (~1e-5 deg): the rotation carries over unchanged.
-    const Wgs84Point p =
-        local->frame.Wgs84FromEnu({translation->position.x(), translation->position.y(), 0.0});
-    result.position = {p.lat, p.lon};
+    result.position = result.most_likely->position;
     result.world_from_cam = translation->world_from_cam;
   }
   return result;

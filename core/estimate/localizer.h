@@ -45,6 +45,11 @@ struct LocalizerOptions {
   // or default_heading_accuracy_deg when the request has none (0: no prior then).
   double default_heading_accuracy_deg = 15.0;
   double min_heading_accuracy_deg = 5.0;
+  // The same for the position fix (TranslationOptions::sensor_accuracy_m, which the confidence
+  // measures the answer's offset from the sensor in): horizontalAccuracyM, not below
+  // min_horizontal_accuracy_m, or default_horizontal_accuracy_m when absent.
+  double default_horizontal_accuracy_m = 10.0;
+  double min_horizontal_accuracy_m = 3.0;
   // The translation stage (issue 6). It needs p(façade) for the photo: without a provider (no
   // classifier configured) a kPose request keeps the sensor position and says so.
   TranslationOptions translation;

@@ -55,16 +55,12 @@ FacadeProbabilityProvider MakeSegmenterProbabilityProvider(
 
 TranslationConfidenceCalibration PatchClassifierConfidenceCalibration() {
   TranslationConfidenceCalibration c;
-  // Refitted after the sky colour step (PatchClassifierOptions::sky_colour_power) made the
-  // margins larger. At 0.8, 50 of the 100 fitting scenes were localized, 45 within 2 m, 3 worse
-  // than the sensor (at 0.5: 66, 57 and 5; at 0.9: 37, 36 and 2).
-  c.margin_center = 2.523;
-  c.margin_scale = 3.739;
-  c.deficit_center = 28.322;
-  c.deficit_scale = 2.201;
-  c.agreement_center = 0.010;
-  c.agreement_scale = 0.031;
-  c.min_confidence = 0.8;
+  // citypose-fit-confidence on 350 renders of maps no evaluation uses (models/README.md). At
+  // 0.7 there: 216 localized, 50 / 60 / 66 % of the answers within 1 / 2 / 4 m, 1.1 % worse
+  // than the sensor; 0.7 picked on validation scenes (Lower East Side and Heidelberg, 100
+  // each: 37 / 46 / 58 % and 45 / 50 / 55 %, worse 2 and 1 %; 0.6: 42 / 53 / 65 %, worse 3 %).
+  c.weights = {-1.220, 0.968, 1.235, -0.654, -0.801, -0.527, 0.320};
+  c.min_confidence = 0.7;
   return c;
 }
 

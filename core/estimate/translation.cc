@@ -52,29 +52,6 @@ std::vector<Scored> BestDistinct(std::vector<Scored> all, int count, double dist
 
 }  // namespace
 
-double TranslationConfidenceCalibration::Confidence(double margin_per_column,
-                                                   double deficit_per_column,
-                                                   double edge_agreement) const {
-  const auto logistic = [](double x) { return 1.0 / (1.0 + std::exp(-x)); };
-  return logistic((margin_per_column - margin_center) / margin_scale) *
-         logistic((deficit_center - deficit_per_column) / deficit_scale) *
-         logistic((edge_agreement - agreement_center) / agreement_scale);
-}
-
-bool TranslationConfidenceCalibration::IsValid(std::string* error) const {
-  if (!(margin_scale > 0.0 && deficit_scale > 0.0 && agreement_scale > 0.0) ||
-      !std::isfinite(margin_center) || !std::isfinite(deficit_center) ||
-      !std::isfinite(agreement_center)) {
-    if (error != nullptr) *error = "confidence scales must be > 0 and centres finite";
-    return false;
-  }
-  if (!(min_confidence >= 0.0 && min_confidence <= 1.0)) {
-    if (error != nullptr) *error = "min_confidence in [0, 1]";
-    return false;
-  }
-  return true;
-}
-
 bool TranslationOptions::IsValid(std::string* error) const {
   if (!upright.IsValid(error) || !columns.IsValid(error) || !hypotheses.IsValid(error) ||
       !scorer.IsValid(error)) {
@@ -111,6 +88,9 @@ bool TranslationOptions::IsValid(std::string* error) const {
     return fail("tilt refinement steps and range must be non-negative (min step positive)");
   }
   if (!(runner_up_separation_m > 0.0)) return fail("runner_up_separation_m must be > 0");
+  if (!(sensor_accuracy_m > 0.0 && std::isfinite(sensor_accuracy_m))) {
+    return fail("sensor_accuracy_m must be finite and > 0");
+  }
   if (!(edge_agreement_tolerance > 0.0 && edge_agreement_tolerance < 0.5)) {
     return fail("edge_agreement_tolerance in (0, 0.5)");
   }
@@ -492,8 +472,20 @@ StatusOr<TranslationEstimate> EstimateTranslation(
                              : static_cast<double>(agreeing) / evidence->columns.size();
   }
   est.counters["edgeAgreement"] = est.edge_agreement;
-  est.confidence = options.confidence.Confidence(est.margin_per_column, est.deficit_per_column,
-                                                 est.edge_agreement);
+  est.counters["offsetFromSensorM"] = (est.position - sensor_position).norm();
+  est.counters["yawCorrectionDeg"] = RadToDeg(est.yaw_correction_rad);
+  est.counters["sensorAccuracyM"] = options.sensor_accuracy_m;
+  est.counters["gainOverSensorPerColumn"] =
+      (est.log_likelihood - est.sensor_log_likelihood) / camera.width;
+  TranslationConfidenceFeatures features;
+  features.margin_per_column = est.margin_per_column;
+  features.deficit_per_column = est.deficit_per_column;
+  features.edge_agreement = est.edge_agreement;
+  features.offset_from_sensor_m = est.counters["offsetFromSensorM"];
+  features.sensor_accuracy_m = options.sensor_accuracy_m;
+  features.yaw_correction_deg = est.counters["yawCorrectionDeg"];
+  features.gain_over_sensor_per_column = est.counters["gainOverSensorPerColumn"];
+  est.confidence = options.confidence.Confidence(features);
   est.localized = est.confidence >= options.confidence.min_confidence;
   char buffer[256];
   std::snprintf(buffer, sizeof(buffer),

@@ -16,11 +16,10 @@
 // same as running the pipeline from each start and keeping the most likely result, without
 // scoring a hypothesis twice.
 //
-// Confidence: the likelihood margin between the winner and the best hypothesis farther than
-// runner_up_separation_m from it, per image column (so it does not grow with resolution),
-// through a logistic calibrated on synthetic scenes (bench/translation_eval.cc). A small
-// margin means another place explains the photo almost as well: the stage then says it is
-// unsure and the caller keeps the sensor position.
+// Confidence: the probability that the winner is within 2 m, from the likelihood margin to the
+// best hypothesis farther than runner_up_separation_m from it and a few other quantities of the
+// answer (translation_confidence.h), fitted on rendered scenes. Below min_confidence the stage
+// says it is unsure and the caller keeps the sensor position.
 
 #include <Eigen/Core>
 #include <functional>
@@ -33,6 +32,7 @@
 #include "core/base/status.h"
 #include "core/estimate/column_evidence.h"
 #include "core/estimate/pose_scorer.h"
+#include "core/estimate/translation_confidence.h"
 #include "core/estimate/translation_hypotheses.h"
 #include "core/estimate/upright_rectification.h"
 #include "core/geo/camera.h"
@@ -55,38 +55,6 @@ struct FacadeProbabilityMap {
 
 // Produces the map for a photo (the segmenter, or a label image in tests and evaluations).
 using FacadeProbabilityProvider = std::function<StatusOr<FacadeProbabilityMap>(const cv::Mat&)>;
-
-// The translation confidence: S((margin - margin_center) / margin_scale) *
-// S((deficit_center - deficit) / deficit_scale) * S((agreement - agreement_center) /
-// agreement_scale), S the logistic, the first two in nats per image column:
-// the margin to the best hypothesis runner_up_separation_m from the winner (another place
-// explains the photo as well), and the winner's deficit (PoseScorer::UpperBound: how much of
-// the photo it leaves unexplained, large when the true place was never hypothesised).
-//
-// Why per source: how sharp a classifier's probabilities are and how often it is wrong set the
-// typical margin and deficit of a right answer (the label oracle's right answers leave < 5 nats
-// per column unexplained, a real classifier's 5-25). Fit the four numbers per source with
-// `citypose-eval-translation --fit-confidence` on scenes of maps the evaluations do not use.
-// These defaults were fitted for the label oracle on 30 Lower East Side scenes (seed 6).
-struct TranslationConfidenceCalibration {
-  double margin_center = 1.5;
-  double margin_scale = 0.5;
-  double deficit_center = 20.0;
-  double deficit_scale = 4.0;
-  // A third factor S((agreement - agreement_center) / agreement_scale) on the edge agreement
-  // (TranslationEstimate::edge_agreement). Off by default (centre -1): the label oracle's margin
-  // and deficit already separate right from wrong; a real classifier's do not.
-  double agreement_center = -1.0;
-  double agreement_scale = 0.05;
-
-  // The confidence a position must reach to replace the sensor's (below it the stage says it
-  // is unsure): the cost of a wrong jump against a kept sensor position, per source.
-  double min_confidence = 0.5;
-
-  double Confidence(double margin_per_column, double deficit_per_column,
-                    double edge_agreement) const;
-  bool IsValid(std::string* error) const;
-};
 
 struct TranslationOptions {
   // The map neighbourhood the scorer needs: every building the photo may show. Photos along an
@@ -134,8 +102,11 @@ struct TranslationOptions {
   // A candidate column agrees with the winner when a model edge is this close (share of the
   // image width: 1 % is 10 px at 1024).
   double edge_agreement_tolerance = 0.01;
-  // How margin and deficit map to a confidence; depends on the p(façade) source (see
-  // TranslationConfidenceCalibration). The default is the label-image oracle's.
+  // The fix's reported 1-sigma horizontal accuracy (the localizer sets it per request): how far
+  // the answer may plausibly be from the sensor position, for the confidence.
+  double sensor_accuracy_m = 10.0;
+  // The answer's quantities -> a confidence; depends on the p(façade) source (see
+  // translation_confidence.h). The default is the label-image oracle's.
   TranslationConfidenceCalibration confidence;
 
   bool IsValid(std::string* error) const;

@@ -455,8 +455,8 @@ TEST(SegmenterProbabilityTest, UseSegmenterTunesTheTranslationForThePatchClassif
   ASSERT_TRUE(static_cast<bool>(patch.facade_probability));
   EXPECT_EQ(patch.translation.refine_tilt_step_deg, 0.0);
   EXPECT_EQ(patch.translation.scorer.below_horizon_weight, 0.3);
-  EXPECT_EQ(patch.translation.confidence.margin_center,
-            PatchClassifierConfidenceCalibration().margin_center);
+  EXPECT_EQ(patch.translation.confidence.weights,
+            PatchClassifierConfidenceCalibration().weights);
   std::string error;
   EXPECT_TRUE(patch.IsValid(&error)) << error;
   StatusOr<FacadeProbabilityMap> p = patch.facade_probability(cv::Mat(30, 40, CV_8UC3));
@@ -467,8 +467,8 @@ TEST(SegmenterProbabilityTest, UseSegmenterTunesTheTranslationForThePatchClassif
   UseSegmenter(std::make_shared<FlatSegmenter>("enet"), &other);
   ASSERT_TRUE(static_cast<bool>(other.facade_probability));
   EXPECT_EQ(other.translation.refine_tilt_step_deg, defaults.translation.refine_tilt_step_deg);
-  EXPECT_EQ(other.translation.confidence.margin_center,
-            defaults.translation.confidence.margin_center);
+  EXPECT_EQ(other.translation.confidence.weights,
+            defaults.translation.confidence.weights);
 }
 
 }  // namespace

@@ -1,0 +1,223 @@
+// citypose-fit-confidence: fits the translation confidence (core/estimate/translation_confidence.h)
+// to citypose-eval runs, or measures given weights on them.
+//
+//   citypose-fit-confidence --csv RUN1/eval.csv RUN2/eval.csv [--within-m 2] [--l2 0.01]
+//   citypose-fit-confidence --csv VAL/eval.csv --weights=-1.2,0.97,1.2,-0.65,-0.8,-0.53,0.32
+//
+// Each scene row gives the answer's quantities (the estimator's counters) and the error of its
+// most likely position, also when it was unsure; the label is "within --within-m of the truth".
+// Fit on scenes of maps the evaluations do not use; pick min_confidence on validation scenes
+// (the table shows, per gate, what the answers would have been). Prints the weights as the C++
+// initialiser of TranslationConfidenceCalibration::weights.
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "core/estimate/translation_confidence.h"
+#include "tools/command_line.h"
+#include "tools/eval/csv_table.h"
+#include "tools/eval/logistic_regression.h"
+
+namespace citypose {
+namespace {
+
+struct Sample {
+  TranslationConfidenceFeatures features;
+  double most_likely_m = 0.0;  // the most likely position's error
+  double sensor_m = 0.0;       // the sensor position's error
+};
+
+// The rows of one eval.csv that ran the translation stage.
+StatusOr<std::vector<Sample>> ReadSamples(const std::string& path) {
+  StatusOr<eval::CsvTable> table = eval::ReadCsvFile(path);
+  if (!table.ok()) return table.status();
+  const char* needed[] = {"most_likely_position_error_m",
+                          "sensor_position_error_m",
+                          "marginPerColumn",
+                          "deficitPerColumn",
+                          "edgeAgreement",
+                          "offsetFromSensorM",
+                          "yawCorrectionDeg",
+                          "gainOverSensorPerColumn",
+                          "sensorAccuracyM"};
+  std::vector<size_t> col;
+  for (const char* name : needed) {
+    const std::optional<size_t> c = table->Column(name);
+    if (!c.has_value()) {
+      return InvalidArgumentError(path + " has no column " + name +
+                                  " (written by citypose-eval --facade labels|patch)");
+    }
+    col.push_back(*c);
+  }
+  std::vector<Sample> samples;
+  for (const std::vector<std::string>& row : table->rows) {
+    double v[9];
+    bool ok = true;
+    for (size_t k = 0; k < col.size() && ok; ++k) {
+      const std::string& field = row[col[k]];
+      char* end = nullptr;
+      v[k] = field.empty() ? NAN : std::strtod(field.c_str(), &end);
+      ok = !field.empty() && end != nullptr && *end == '\0' && std::isfinite(v[k]);
+    }
+    if (!ok || v[0] < 0.0) continue;  // no translation stage in this scene
+    Sample s;
+    s.most_likely_m = v[0];
+    s.sensor_m = v[1];
+    s.features.margin_per_column = v[2];
+    s.features.deficit_per_column = v[3];
+    s.features.edge_agreement = v[4];
+    s.features.offset_from_sensor_m = v[5];
+    s.features.yaw_correction_deg = v[6];
+    s.features.gain_over_sensor_per_column = v[7];
+    s.features.sensor_accuracy_m = v[8];
+    samples.push_back(s);
+  }
+  return samples;
+}
+
+// Per gate: what the answers would have been (the most likely position when confident, the
+// sensor's otherwise), and a reliability table of the confidence.
+void PrintGateTable(const std::vector<Sample>& samples, const TranslationConfidenceCalibration& c,
+                    double within_m) {
+  const double n = static_cast<double>(samples.size());
+  std::printf(
+      "\n| min_confidence | localized | answer < 1 m | < 2 m | < 4 m | worse than the sensor "
+      "|\n|---|---|---|---|---|---|\n");
+  for (double gate : {0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9}) {
+    int localized = 0, worse = 0, below[3] = {0, 0, 0};
+    for (const Sample& s : samples) {
+      const bool take = c.Confidence(s.features) >= gate;
+      const double e = take ? s.most_likely_m : s.sensor_m;
+      localized += take;
+      worse += take && s.most_likely_m > s.sensor_m;
+      below[0] += e < 1.0;
+      below[1] += e < 2.0;
+      below[2] += e < 4.0;
+    }
+    std::printf("| %.1f | %d | %.1f %% | %.1f %% | %.1f %% | %.1f %% |\n", gate, localized,
+                100.0 * below[0] / n, 100.0 * below[1] / n, 100.0 * below[2] / n,
+                100.0 * worse / n);
+  }
+  std::printf("\n| confidence | scenes | most likely within %.1f m |\n|---|---|---|\n", within_m);
+  for (int bin = 0; bin < 5; ++bin) {
+    const double lo = 0.2 * bin;
+    const double hi = bin == 4 ? 1.0001 : lo + 0.2;
+    int count = 0, good = 0;
+    for (const Sample& s : samples) {
+      const double p = c.Confidence(s.features);
+      if (p < lo || p >= hi) continue;
+      ++count;
+      good += s.most_likely_m < within_m;
+    }
+    std::printf("| [%.1f, %.1f) | %d | %s |\n", lo, std::min(hi, 1.0), count,
+                count == 0 ? "-" : (std::to_string(100 * good / count) + " %").c_str());
+  }
+}
+
+int Run(int argc, char** argv) {
+  namespace po = boost::program_options;
+  std::vector<std::string> csv_paths;
+  double within_m = 2.0;
+  eval::LogisticFitOptions fit_options;
+  std::string weights_text;
+  po::options_description desc("citypose-fit-confidence options");
+  desc.add_options()("help,h", "this help")(
+      "csv", po::value(&csv_paths)->multitoken()->required(),
+      "eval.csv files of citypose-eval runs (--facade labels or patch)")(
+      "within-m", po::value(&within_m)->default_value(2.0),
+      "a most likely position this close to the truth counts as right")(
+      "l2", po::value(&fit_options.l2)->default_value(0.01), "ridge penalty of the fit")(
+      "weights", po::value(&weights_text),
+      "comma-separated weights to measure instead of fitting (as printed by a fit)");
+  po::variables_map vm;
+  if (std::optional<int> exit = tools::ParseCommandLine("citypose-fit-confidence", argc, argv,
+                                                        desc, &vm)) {
+    return *exit;
+  }
+  if (!(within_m > 0.0)) {
+    std::cerr << "citypose-fit-confidence: --within-m must be > 0\n";
+    return 2;
+  }
+  std::vector<Sample> samples;
+  for (const std::string& path : csv_paths) {
+    StatusOr<std::vector<Sample>> s = ReadSamples(path);
+    if (!s.ok()) {
+      std::cerr << "citypose-fit-confidence: " << s.status().ToString() << "\n";
+      return 1;
+    }
+    std::printf("%s: %zu scenes with a translation answer\n", path.c_str(), s->size());
+    samples.insert(samples.end(), s->begin(), s->end());
+  }
+  if (samples.size() < 20) {
+    std::cerr << "citypose-fit-confidence: " << samples.size()
+              << " scenes are too few (at least 20)\n";
+    return 1;
+  }
+  int right = 0;
+  for (const Sample& s : samples) right += s.most_likely_m < within_m;
+  std::printf("%zu scenes, most likely position within %.1f m in %d\n", samples.size(), within_m,
+              right);
+
+  TranslationConfidenceCalibration calibration;
+  const auto& names = TranslationConfidenceTermNames();
+  if (!weights_text.empty()) {
+    std::stringstream in(weights_text);
+    std::string item;
+    int k = 0;
+    while (std::getline(in, item, ',')) {
+      if (k == kTranslationConfidenceTerms) break;
+      calibration.weights[k++] = std::strtod(item.c_str(), nullptr);
+    }
+    std::string error;
+    if (k != kTranslationConfidenceTerms || !calibration.IsValid(&error)) {
+      std::cerr << "citypose-fit-confidence: --weights needs " << kTranslationConfidenceTerms
+                << " finite numbers (" << names[0] << ", " << names[1] << ", ...)\n";
+      return 2;
+    }
+  } else {
+    Eigen::MatrixXd x(static_cast<Eigen::Index>(samples.size()), kTranslationConfidenceTerms);
+    std::vector<int> y;
+    for (size_t i = 0; i < samples.size(); ++i) {
+      const auto terms = TranslationConfidenceTerms(samples[i].features);
+      for (int k = 0; k < kTranslationConfidenceTerms; ++k) x(i, k) = terms[k];
+      y.push_back(samples[i].most_likely_m < within_m ? 1 : 0);
+    }
+    StatusOr<eval::LogisticFit> fit = eval::FitLogisticRegression(x, y, fit_options);
+    if (!fit.ok()) {
+      std::cerr << "citypose-fit-confidence: " << fit.status().ToString() << "\n";
+      return 1;
+    }
+    std::printf("\nfit: log loss %.4f nats per scene (a constant: %.4f), %d Newton steps\n",
+                fit->mean_log_loss,
+                [&] {
+                  const double p = static_cast<double>(right) / samples.size();
+                  return p <= 0.0 || p >= 1.0 ? 0.0 : -(p * std::log(p) + (1 - p) * std::log(1 - p));
+                }(),
+                fit->iterations);
+    for (int k = 0; k < kTranslationConfidenceTerms; ++k) {
+      calibration.weights[k] = fit->weights[k];
+      std::printf("  %-16s %+.3f\n", names[k], fit->weights[k]);
+    }
+  }
+  std::printf("\nweights = {");
+  for (int k = 0; k < kTranslationConfidenceTerms; ++k) {
+    std::printf("%s%.3f", k == 0 ? "" : ", ", calibration.weights[k]);
+  }
+  std::printf("}\n--weights=");
+  for (int k = 0; k < kTranslationConfidenceTerms; ++k) {
+    std::printf("%s%.3f", k == 0 ? "" : ",", calibration.weights[k]);
+  }
+  std::printf("\n");
+  PrintGateTable(samples, calibration, within_m);
+  return 0;
+}
+
+}  // namespace
+}  // namespace citypose
+
+int main(int argc, char** argv) { return citypose::Run(argc, argv); }
