@@ -203,7 +203,8 @@ int Run(int argc, char** argv) {
       if (view.ok()) {
         const cv::Mat up = WarpToUpright(prob.facade, *view, cv::INTER_LINEAR, true);
         StatusOr<PoseScorer> scorer =
-            PoseScorer::Create(up, UprightValidMask(prob.facade.size(), *view), view->camera, 1.6);
+            PoseScorer::Create(up, UprightValidMask(prob.facade.size(), *view), view->camera, 1.6,
+                               options.translation.scorer);
         if (scorer.ok()) {
           row.l_truth = scorer->Score(local->index, truth_enu.head<2>(), view->heading_rad);
           row.l_est = est->log_likelihood;

@@ -102,6 +102,8 @@ struct SceneOutcome {
   double sensor_rotation_deg = 0.0;
   double sensor_position_m = 0.0;
   double rotation_deg = 0.0;
+  double vertical_deg = 0.0;  // the rotation error's tilt part and heading part
+  double heading_deg = 0.0;
   double position_m = 0.0;
   double confidence = 0.0;
   double log_likelihood = 0.0;
@@ -218,6 +220,8 @@ SceneOutcome EvaluateScene(const std::string& dir, const std::string& name, cons
     out.counters = result->counters;
   }
   out.rotation_deg = eval::RotationErrorDeg(out.world_from_cam, scene->truth.world_from_cam);
+  out.vertical_deg = eval::VerticalErrorDeg(out.world_from_cam, scene->truth.world_from_cam);
+  out.heading_deg = eval::HeadingErrorDeg(out.world_from_cam, scene->truth.world_from_cam);
   out.position_m = eval::PositionErrorM(out.position, scene->truth.position);
   return out;
 }
@@ -243,7 +247,7 @@ bool WriteCsv(const std::string& path, const std::vector<SceneOutcome>& outcomes
   std::ofstream csv(path);
   csv << "scene,status,sensor_rotation_error_deg,sensor_position_error_m,rotation_error_deg,"
          "position_error_m,confidence,log_likelihood,localize_ms,width,height,"
-         "most_likely_position_error_m";
+         "most_likely_position_error_m,vertical_error_deg,heading_error_deg";
   for (const std::string& s : stages) csv << "," << CsvField("ms_" + s);
   // One column per counter any scene reported (empty where a scene did not).
   std::set<std::string> counters;
@@ -258,9 +262,10 @@ bool WriteCsv(const std::string& path, const std::vector<SceneOutcome>& outcomes
       csv << "," << Num(o.sensor_rotation_deg) << "," << Num(o.sensor_position_m) << ","
           << Num(o.rotation_deg) << "," << Num(o.position_m) << "," << Num(o.confidence) << ","
           << Num(o.log_likelihood, "%.3f") << "," << Num(o.localize_ms, "%.2f") << "," << o.width
-          << "," << o.height << "," << Num(o.most_likely_position_m);
+          << "," << o.height << "," << Num(o.most_likely_position_m) << ","
+          << Num(o.vertical_deg) << "," << Num(o.heading_deg);
     } else {
-      csv << ",,,,,,,,,,";
+      csv << ",,,,,,,,,,,,";
     }
     for (const std::string& s : stages) {
       csv << ",";

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <numbers>
 #include <numeric>
 
 #include "core/geo/rotation.h"
@@ -31,6 +32,23 @@ double ShareBelow(const std::vector<double>& v, double threshold) {
 double RotationErrorDeg(const Eigen::Matrix3d& world_from_cam_est,
                         const Eigen::Matrix3d& world_from_cam_true) {
   return RotationAngleBetweenDeg(world_from_cam_est, world_from_cam_true);
+}
+
+double VerticalErrorDeg(const Eigen::Matrix3d& world_from_cam_est,
+                        const Eigen::Matrix3d& world_from_cam_true) {
+  const Eigen::Vector3d a = world_from_cam_est.transpose() * Eigen::Vector3d::UnitZ();
+  const Eigen::Vector3d b = world_from_cam_true.transpose() * Eigen::Vector3d::UnitZ();
+  return RadToDeg(std::atan2(a.cross(b).norm(), a.dot(b)));
+}
+
+double HeadingErrorDeg(const Eigen::Matrix3d& world_from_cam_est,
+                       const Eigen::Matrix3d& world_from_cam_true) {
+  // ENU: the optical axis (camera z) in the ground plane, heading clockwise from north.
+  const Eigen::Vector3d a = world_from_cam_est.col(2);
+  const Eigen::Vector3d b = world_from_cam_true.col(2);
+  const double ha = std::atan2(a.x(), a.y());
+  const double hb = std::atan2(b.x(), b.y());
+  return RadToDeg(std::remainder(ha - hb, 2.0 * std::numbers::pi));
 }
 
 double PositionErrorM(const LatLon& est, const LatLon& truth) {

@@ -21,6 +21,15 @@ namespace citypose::eval {
 double RotationErrorDeg(const Eigen::Matrix3d& world_from_cam_est,
                         const Eigen::Matrix3d& world_from_cam_true);
 
+// The rotation error split the way it matters for the translation: the angle between the two
+// rotations' camera-frame up directions (pitch and roll together), and the signed difference of
+// their optical axes' headings in the ground plane (degrees, in (-180, 180]; clockwise from
+// north, estimate minus truth).
+double VerticalErrorDeg(const Eigen::Matrix3d& world_from_cam_est,
+                        const Eigen::Matrix3d& world_from_cam_true);
+double HeadingErrorDeg(const Eigen::Matrix3d& world_from_cam_est,
+                       const Eigen::Matrix3d& world_from_cam_true);
+
 // Horizontal (geodesic, WGS84) distance in metres; heights are ignored as in the paper, whose
 // camera height is fixed at 1.6 m.
 double PositionErrorM(const LatLon& est, const LatLon& truth);

@@ -72,6 +72,17 @@ TEST(Statistics, MedianAndPercentile) {
   EXPECT_DOUBLE_EQ(Percentile(v, 100.0), 20.0);
 }
 
+TEST(RotationErrorSplit, SeparatesHeadingFromTilt) {
+  const Eigen::Matrix3d truth = WorldFromCamFromHeadingPitchRoll({350.0, 5.0, -1.0});
+  const Eigen::Matrix3d turned = WorldFromCamFromHeadingPitchRoll({2.0, 5.0, -1.0});
+  EXPECT_NEAR(HeadingErrorDeg(turned, truth), 12.0, 1e-9);  // across north
+  EXPECT_NEAR(HeadingErrorDeg(truth, turned), -12.0, 1e-9);
+  EXPECT_NEAR(VerticalErrorDeg(turned, truth), 0.0, 1e-9);
+  const Eigen::Matrix3d tilted = WorldFromCamFromHeadingPitchRoll({350.0, 6.5, -1.0});
+  EXPECT_NEAR(VerticalErrorDeg(tilted, truth), 1.5, 1e-9);
+  EXPECT_NEAR(HeadingErrorDeg(tilted, truth), 0.0, 1e-9);
+}
+
 TEST(AccuracyRow, SharesAreStrictlyBelowThresholds) {
   ErrorList e;
   e.rotation_deg = {0.5, 1.0, 1.5, 2.5, 3.5};  // 1.0 is not < 1
