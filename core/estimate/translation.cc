@@ -67,6 +67,10 @@ bool TranslationOptions::IsValid(std::string* error) const {
   }
   if (coarse_stride < 1 || coarse_stride > 32) return fail("coarse_stride in [1, 32]");
   if (max_screened < 1) return fail("max_screened must be >= 1");
+  if (!(grid_spacing_m == 0.0 || (grid_spacing_m >= 0.25 && grid_spacing_m <= 50.0)) ||
+      grid_keep < 1) {
+    return fail("grid_spacing_m is 0 (off) or in [0.25, 50], grid_keep >= 1");
+  }
   if (num_rescored < 1 || num_refined < 1 || num_refined > num_rescored) {
     return fail("need 1 <= num_refined <= num_rescored");
   }
@@ -297,11 +301,44 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   const FacadeIndex& scored_index = half_fov < 1.5 ? wedge_index : map.index;
   const FacadeIndex& coarse_index = half_fov < 1.5 ? screening_index : map.index;
   std::vector<Scored> screened;
-  screened.reserve(hypotheses.size() + starts.size());
+  screened.reserve(hypotheses.size() + starts.size() + std::max(options.grid_keep, 0));
   for (const Eigen::Vector2d& p : starts) {
     if (map.index.BuildingContaining(p).has_value()) continue;
     screened.push_back(
         {p, heading, scorer->Score(coarse_index, p, heading, options.coarse_stride)});
+  }
+  // The grid starts: every grid_spacing_m over the search disc, outside the buildings and off
+  // the walls, pre-screened on the sparse columns, the grid_keep most likely screened like the
+  // hypotheses.
+  if (options.grid_spacing_m > 0.0) {
+    const double r = options.hypotheses.search_radius_m;
+    const int n = static_cast<int>(std::floor(r / options.grid_spacing_m));
+    std::vector<std::pair<double, Eigen::Vector2d>> grid;
+    for (int i = -n; i <= n; ++i) {
+      for (int j = -n; j <= n; ++j) {
+        const Eigen::Vector2d p = sensor_position + options.grid_spacing_m * Eigen::Vector2d(i, j);
+        if ((p - sensor_position).norm() > r || map.index.BuildingContaining(p).has_value()) {
+          continue;
+        }
+        bool near_wall = false;
+        if (options.hypotheses.min_wall_clearance_m > 0.0) {
+          map.index.ForEachFacadeNear(p, options.hypotheses.min_wall_clearance_m,
+                                      [&](uint32_t) { near_wall = true; });
+        }
+        if (near_wall) continue;
+        grid.emplace_back(scorer->Score(coarse_index, p, heading, options.prescreen_stride), p);
+      }
+    }
+    est.counters["gridStarts"] = static_cast<double>(grid.size());
+    if (static_cast<int>(grid.size()) > options.grid_keep) {
+      std::nth_element(grid.begin(), grid.begin() + options.grid_keep, grid.end(),
+                       [](const auto& a, const auto& b) { return a.first > b.first; });
+      grid.resize(options.grid_keep);
+    }
+    for (const auto& [unused, p] : grid) {
+      screened.push_back(
+          {p, heading, scorer->Score(coarse_index, p, heading, options.coarse_stride)});
+    }
   }
   // Large sets are pre-screened on a sparser column subset first: a hypothesis that explains the
   // photo badly on every 16th column does so on every 4th too, and the scoring stage's cost is

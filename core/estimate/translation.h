@@ -8,8 +8,9 @@
 //   3. from the sensor position and six starts on a 12.5 m circle around it (paper §3.3): the
 //      corners visible from each start, every column pair x corner pair solved with eq. 9 and
 //      cheaply rejected (translation_hypotheses.h);
-//   4. every hypothesis (and the starts themselves) scored by eq. 10 (pose_scorer.h) on a
-//      coarse column subset; the best distinct ones rescored on all scored columns;
+//   4. every hypothesis (and the starts themselves, and a grid over the search disc) scored by
+//      eq. 10 (pose_scorer.h) on a coarse column subset; the best distinct ones rescored on all
+//      scored columns;
 //   5. pattern search on position and yaw on the likelihood from the best few; most likely wins.
 //
 // The seven starts share one scorer and one hypothesis list (duplicates removed), which is the
@@ -77,6 +78,16 @@ struct TranslationOptions {
   double screening_distance_m = 150.0;
   int prescreen_stride = 16;
   int prescreen_keep = 1500;
+  // Grid starts: positions every grid_spacing_m over the search disc (outside the buildings,
+  // min_wall_clearance_m off the walls) compete with the eq. 9 hypotheses; the grid_keep most
+  // likely on every prescreen_stride-th column are screened with them. Why: eq. 9 needs two
+  // candidate columns on the right corners, and where the classifier's edges are off (trees,
+  // single walls) the truth was never hypothesised; at the true rotation 17 of 100 Lower East
+  // Side validation scenes scored better at the truth than at the answer. 2 m is inside the
+  // refinement's basin: there, most likely within 1 / 2 / 4 m 56 / 70 / 77 -> 68 / 79 / 82 %
+  // (1.5 m: the same, for 14 ms more), for about 12 ms of one core. 0: off.
+  double grid_spacing_m = 2.0;
+  int grid_keep = 200;
   // Distinct hypotheses (farther apart than distinct_m) rescored on all scored columns, and
   // how many of those are refined. 8 of 24 rather than 3 of 12: on 100 Manhattan renders
   // (label oracle) 62/73/78 % within 1/2/4 m instead of 58/68/76 %, for ~40 ms more CPU.
