@@ -56,10 +56,11 @@ FacadeProbabilityProvider MakeSegmenterProbabilityProvider(
 TranslationConfidenceCalibration PatchClassifierConfidenceCalibration() {
   TranslationConfidenceCalibration c;
   // citypose-fit-confidence on 350 renders of maps no evaluation uses (models/README.md). At
-  // 0.7 there: 216 localized, 50 / 60 / 66 % of the answers within 1 / 2 / 4 m, 1.1 % worse
+  // 0.7 there: 249 localized, 59 / 70 / 75 % of the answers within 1 / 2 / 4 m, 0.6 % worse
   // than the sensor; 0.7 picked on validation scenes (Lower East Side and Heidelberg, 100
-  // each: 37 / 46 / 58 % and 45 / 50 / 55 %, worse 2 and 1 %; 0.6: 42 / 53 / 65 %, worse 3 %).
-  c.weights = {-1.220, 0.968, 1.235, -0.654, -0.801, -0.527, 0.320};
+  // each: 49 / 63 / 68 % and 51 / 61 / 64 %, worse 2 and 1 %; 0.5: 52 / 68 / 72 % and
+  // 58 / 69 / 73 %, worse 4 and 2 %).
+  c.weights = {-0.275, 1.195, 0.389, -0.599, -1.237, -0.755, 0.372};
   c.min_confidence = 0.7;
   return c;
 }

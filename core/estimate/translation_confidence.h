@@ -7,7 +7,8 @@
 // every p(façade) source once each source has its own weights; the gate (min_confidence) is the
 // price of a wrong jump against a kept sensor position.
 //
-// Why these quantities (area under the ROC of "within 2 m" alone, 350 fitting scenes):
+// Why these quantities (area under the ROC of "within 2 m" alone, 350 fitting scenes, shipped
+// classifier, measured before the grid starts of TranslationOptions):
 //  - margin: the likelihood margin per column to the best hypothesis 3 m or more away; another
 //    place explaining the photo as well is the main way to be wrong (0.82);
 //  - edge agreement: share of the photo's building edges a model edge meets at the winner (0.77);
@@ -41,12 +42,12 @@ struct TranslationConfidenceCalibration {
   // Confidence = S(weights . x), S the logistic, x = TranslationConfidenceTerms(features).
   // Default: the label-image oracle's weights (tests and evaluations without a classifier),
   // fitted like the patch classifier's (models/README.md) on the same 350 renders.
-  std::array<double, kTranslationConfidenceTerms> weights = {-0.217, 0.958, 0.876, -0.148,
-                                                              -1.202, -0.172, 0.010};
+  std::array<double, kTranslationConfidenceTerms> weights = {0.957,  1.293,  0.459, -0.862,
+                                                              -1.174, -0.205, 0.010};
   // The confidence a position must reach to replace the sensor's (below it the stage says it
   // is unsure and the caller keeps the sensor position): the price of a wrong jump. 0.7 on
-  // validation scenes for both sources (label oracle there: Lower East Side 57 / 59 / 71 %
-  // within 1 / 2 / 4 m, worse than the sensor 3 %; Heidelberg 55 / 63 / 68 %, 1 %).
+  // validation scenes for both sources (label oracle there: Lower East Side 81 / 83 / 84 %
+  // within 1 / 2 / 4 m, worse than the sensor 1 %; Heidelberg 66 / 77 / 81 %, 1 %).
   double min_confidence = 0.7;
 
   double Confidence(const TranslationConfidenceFeatures& features) const;
