@@ -206,10 +206,14 @@ int Main(int argc, char** argv) {
                               std::to_string(static_cast<int>(std::lround(h * c.resize)));
     char scale[16];
     const LineSegmentOptions defaults;
-    const double effective_scale =
+    const double longer = std::max(w, h) * c.resize;
+    double effective_scale =
         c.working_scale > 0.0 ? c.working_scale
-                              : std::min(defaults.working_scale, defaults.max_working_side_px /
-                                                                     (std::max(w, h) * c.resize));
+                              : std::min(defaults.working_scale, defaults.max_working_side_px / longer);
+    if (c.working_scale <= 0.0 && defaults.min_working_side_px > 0 &&
+        longer * effective_scale < defaults.min_working_side_px) {
+      effective_scale = defaults.min_working_side_px / longer;
+    }
     std::snprintf(scale, sizeof(scale), "%.3g", effective_scale);
     const std::string key =
         c.label + " " + (c.labelled ? "-" : scale) + " " + image + " " + MapName(c.map);
@@ -220,6 +224,7 @@ int Main(int argc, char** argv) {
       options.lines.detector = c.detector;
       options.lines.working_scale = c.working_scale;
       options.lines.max_working_side_px = 1 << 16;
+      options.lines.min_working_side_px = 0;
     }
     if (area_resize) options.lines.lsd_subsampling = false;
     options.labelled_segments = c.labelled;

@@ -41,6 +41,8 @@ std::vector<double> Errors(const std::vector<yud::Sample>& samples, bool vertica
 TEST_F(YudOrientationTest, VerticalFromLsdBeatsThePaper) {
   yud::RunOptions options;
   options.map = yud::FacadeMap::kNone;
+  options.lines.detector = LineDetector::kLsd;  // the vertical stage alone, on LSD's lines
+  options.lines.min_working_side_px = 0;
   const std::vector<double> e = Errors(yud::Run(*photos_, options), true);
   ASSERT_EQ(e.size(), photos_->size());
   const double median = yud::Median(e);
@@ -50,6 +52,28 @@ TEST_F(YudOrientationTest, VerticalFromLsdBeatsThePaper) {
   // Measured 0.54 deg and 96 % (one draw per photo); floors below that, well past the paper.
   EXPECT_LT(median, 0.65);
   EXPECT_GE(yud::ShareBelow(e, 2.0), 0.92);
+}
+
+// The default lines (FastLineDetector at 1024 px) in the production path: the vertical after
+// the joint fit with the façade lines (what the service returns when a map is there), and the
+// vertical stage alone (no façades), where FLD's lines are noisier than LSD's.
+TEST_F(YudOrientationTest, VerticalFromTheDefaultLines) {
+  yud::RunOptions options;
+  options.map = yud::FacadeMap::kManhattan;
+  const std::vector<double> joint = Errors(yud::Run(*photos_, options), true);
+  options.map = yud::FacadeMap::kNone;
+  const std::vector<double> alone = Errors(yud::Run(*photos_, options), true);
+  ASSERT_EQ(joint.size(), photos_->size());
+  std::printf("YUD vertical, default lines: with façades median %.3f deg, <2: %.1f%%; stage alone "
+              "median %.3f deg, <2: %.1f%%\n",
+              yud::Median(joint), 100 * yud::ShareBelow(joint, 2.0), yud::Median(alone),
+              100 * yud::ShareBelow(alone, 2.0));
+  // Measured (one draw per photo, 640x480): with façades 0.39 deg and 96 %; alone 0.76 deg
+  // and 90 % (LSD alone: 0.54 deg and 96 %, the test above).
+  EXPECT_LT(yud::Median(joint), 0.5);
+  EXPECT_GE(yud::ShareBelow(joint, 2.0), 0.94);
+  EXPECT_LT(yud::Median(alone), 0.9);
+  EXPECT_GE(yud::ShareBelow(alone, 2.0), 0.85);
 }
 
 TEST_F(YudOrientationTest, FullRotationWithFacadesBeatsThePaper) {
@@ -62,8 +86,8 @@ TEST_F(YudOrientationTest, FullRotationWithFacadesBeatsThePaper) {
                 map == yud::FacadeMap::kBox ? "box map, ray casts" : "Manhattan façades", median,
                 100 * yud::ShareBelow(e, 1.0), 100 * yud::ShareBelow(e, 2.0));
     if (map == yud::FacadeMap::kManhattan) {
-      // Measured 0.65 deg and 88 % (one draw per photo, 640x480); the paper: 50 % under 1,
-      // 84.4 % under 2.
+      // Measured 0.67 deg and 94 % (one draw per photo, 640x480, default lines; LSD: 0.65 and
+      // 88 %); the paper: 50 % under 1, 84.4 % under 2.
       EXPECT_LT(median, 0.8);
       EXPECT_GE(yud::ShareBelow(e, 2.0), 0.85);
     } else {

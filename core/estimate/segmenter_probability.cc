@@ -56,12 +56,12 @@ FacadeProbabilityProvider MakeSegmenterProbabilityProvider(
 TranslationConfidenceCalibration PatchClassifierConfidenceCalibration() {
   TranslationConfidenceCalibration c;
   // citypose-fit-confidence on 350 renders of maps no evaluation uses (models/README.md). At
-  // 0.7 there: 249 localized, 59 / 70 / 75 % of the answers within 1 / 2 / 4 m, 0.6 % worse
-  // than the sensor; 0.7 picked on validation scenes (Lower East Side and Heidelberg, 100
-  // each: 49 / 63 / 68 % and 51 / 61 / 64 %, worse 2 and 1 %; 0.5: 52 / 68 / 72 % and
-  // 58 / 69 / 73 %, worse 4 and 2 %).
-  c.weights = {-0.275, 1.195, 0.389, -0.599, -1.237, -0.755, 0.372};
-  c.min_confidence = 0.7;
+  // 0.6 there: 260 localized, 55 / 71 / 75 % of the answers within 1 / 2 / 4 m, 2 % worse than
+  // the sensor. 0.6 picked on validation scenes (Lower East Side and Heidelberg, 100 each:
+  // 49 / 75 / 78 % and 54 / 62 / 69 %, none worse; 0.7: 47 / 70 / 73 and 52 / 60 / 65 %, none
+  // worse; 0.5: 51 / 77 / 80 and 57 / 68 / 74 %, 1 and 2 % worse).
+  c.weights = {-0.076, 0.946, 0.017, -0.028, -1.521, -0.541, 0.230};
+  c.min_confidence = 0.6;
   return c;
 }
 

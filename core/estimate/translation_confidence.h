@@ -42,12 +42,13 @@ struct TranslationConfidenceCalibration {
   // Confidence = S(weights . x), S the logistic, x = TranslationConfidenceTerms(features).
   // Default: the label-image oracle's weights (tests and evaluations without a classifier),
   // fitted like the patch classifier's (models/README.md) on the same 350 renders.
-  std::array<double, kTranslationConfidenceTerms> weights = {0.957,  1.293,  0.459, -0.862,
-                                                              -1.174, -0.205, 0.010};
+  std::array<double, kTranslationConfidenceTerms> weights = {-0.763, 1.123,  0.363, -0.785,
+                                                              -0.735, -0.683, 0.404};
   // The confidence a position must reach to replace the sensor's (below it the stage says it
-  // is unsure and the caller keeps the sensor position): the price of a wrong jump. 0.7 on
-  // validation scenes for both sources (label oracle there: Lower East Side 81 / 83 / 84 %
-  // within 1 / 2 / 4 m, worse than the sensor 1 %; Heidelberg 66 / 77 / 81 %, 1 %).
+  // is unsure and the caller keeps the sensor position): the price of a wrong jump, picked per
+  // source on validation scenes as the lowest gate with at most 1 % worse than the sensor
+  // (label oracle, 0.7: Lower East Side 77 / 85 / 87 % within 1 / 2 / 4 m, Heidelberg
+  // 70 / 80 / 84 %, 1 % worse on each; the patch classifier's is 0.6).
   double min_confidence = 0.7;
 
   double Confidence(const TranslationConfidenceFeatures& features) const;

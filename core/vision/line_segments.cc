@@ -43,6 +43,9 @@ bool LineSegmentOptions::IsValid(std::string* error) const {
     return fail("line min_length_px must be finite and >= 0");
   }
   if (max_working_side_px < 64) return fail("line max_working_side_px must be >= 64");
+  if (min_working_side_px < 0 || min_working_side_px > max_working_side_px) {
+    return fail("line min_working_side_px must be in [0, max_working_side_px]");
+  }
   return true;
 }
 
@@ -65,8 +68,11 @@ StatusOr<std::vector<LineSegment>> DetectLineSegments(const cv::Mat& image,
       grey = image;
     }
     const int longer_side = std::max(grey.cols, grey.rows);
-    const double scale = std::min(options.working_scale,
-                                  static_cast<double>(options.max_working_side_px) / longer_side);
+    double scale = std::min(options.working_scale,
+                            static_cast<double>(options.max_working_side_px) / longer_side);
+    if (options.min_working_side_px > 0 && longer_side * scale < options.min_working_side_px) {
+      scale = static_cast<double>(options.min_working_side_px) / longer_side;
+    }
     // LSD: its own Gaussian sub-sampling (the method's anti-aliasing) does the whole reduction,
     // at kLsdInternalScale * scale, instead of an area resize followed by a second sub-sampling
     // (the same effective resolution; the area resize alone cost ~2 ms of ~25 at 1024x768).
@@ -76,6 +82,8 @@ StatusOr<std::vector<LineSegment>> DetectLineSegments(const cv::Mat& image,
     if (scale < 1.0 && !lsd_sampling) {
       // INTER_AREA averages whole source pixels, the anti-aliased downscale line detectors want.
       cv::resize(grey, working, cv::Size(), scale, scale, cv::INTER_AREA);
+    } else if (scale > 1.0) {
+      cv::resize(grey, working, cv::Size(), scale, scale, cv::INTER_LINEAR);
     }
     // cv::resize rounds the size; the effective per-axis factors are what map coordinates back.
     const double sx = static_cast<double>(working.cols) / grey.cols;

@@ -28,18 +28,28 @@ struct LineSegment {
 };
 
 struct LineSegmentOptions {
-  LineDetector detector = LineDetector::kLsd;
+  // FastLineDetector at about 1024 px is the default on the numbers of bench/orientation_eval.cc
+  // (York Urban, 51 real photos x 3, 640x480 photos upsampled to 1024x768): vertical median
+  // 0.34 deg and 98 % under 2 deg, rotation 0.65 deg, orientation stage 16 ms of one core,
+  // against LSD at 640 px (the previous default) 0.49 deg, 94 %, 0.72 deg and 21 ms. On
+  // rendered scenes the two are even (Lower East Side / Heidelberg validation, 100 each,
+  // rotation < 1 deg 88 / 62 % against 92 / 62 %; positions within 1 / 2 / 4 m 45 / 66 / 71
+  // and 54 / 61 / 67 % against 49 / 63 / 68 and 51 / 61 / 64 %).
+  LineDetector detector = LineDetector::kFastLineDetector;
   // The image is resized by this factor before detection (in (0, 1]); segments are mapped back.
   // Detection cost grows with the pixel count, and the orientation stage only needs long lines.
   double working_scale = 1.0;
   // Segments shorter than this (in input-image pixels) are dropped.
   double min_length_px = 0.0;
-  // Images whose longer side exceeds this are downscaled further before detection: LSD's cost
-  // grows with the pixel count (one core: 28 ms at 640x480, 65 ms at 1024x768, ~300 ms at
-  // 1920x1080) while the orientation stage's accuracy barely moves down to 640 px (York Urban,
-  // 1024x768 input: rotation median 0.85 deg at full size, 0.84 at 640 px, but only 80% under
-  // 2 deg at 512 px against 88% at 640; bench/orientation_eval.cc).
-  int max_working_side_px = 640;
+  // Images whose longer side exceeds this are downscaled further before detection: the cost
+  // grows with the pixel count (LSD on one core: 28 ms at 640x480, 65 ms at 1024x768, ~300 ms
+  // at 1920x1080; FLD about 15 ms at 1024x768).
+  int max_working_side_px = 1024;
+  // Images whose longer side is below this are upsampled (bilinear) before detection (0: never).
+  // FLD's thresholds are fixed in pixels (10 px length, Canny 50/50 on a 3x3 Sobel): on York
+  // Urban's 640x480 photos it finds 96 % of the verticals within 2 deg when they are first
+  // upsampled to 1024 px, 92 % at their own size.
+  int min_working_side_px = 1024;
   // LSD only: the reduction to the working scale is done by LSD's own Gaussian sub-sampling
   // (one anti-aliasing step, no separate resize); false: an area resize, then LSD's usual 0.8.
   bool lsd_subsampling = true;

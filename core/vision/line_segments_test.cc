@@ -27,6 +27,8 @@ const LineSegment* Longest(const std::vector<LineSegment>& segments) {
 TEST(LineSegmentsTest, LsdEndpointsAreInCentreAtIntegerPixels) {
   for (double scale : {1.0, 0.5}) {
     LineSegmentOptions options;
+    options.detector = LineDetector::kLsd;
+    options.min_working_side_px = 0;  // the scale as given, no upsampling
     options.working_scale = scale;
     StatusOr<std::vector<LineSegment>> segments = DetectLineSegments(VerticalStep(), options);
     ASSERT_TRUE(segments.ok()) << segments.status().ToString();
@@ -50,6 +52,28 @@ TEST(LineSegmentsTest, FastLineDetectorFindsTheEdge) {
   // Canny edges sit on a pixel next to the step: within a pixel of it.
   EXPECT_NEAR(s->a.x(), 99.5, 0.6);
   EXPECT_GT(s->Length(), 200.0);
+}
+
+TEST(LineSegmentsTest, SmallPhotosAreUpsampledForTheDetectorAndMappedBack) {
+  for (int min_side : {0, 1024}) {
+    LineSegmentOptions options;
+    options.detector = LineDetector::kFastLineDetector;
+    options.min_working_side_px = min_side;
+    StatusOr<std::vector<LineSegment>> segments = DetectLineSegments(VerticalStep(), options);
+    ASSERT_TRUE(segments.ok()) << segments.status().ToString();
+    const LineSegment* s = Longest(*segments);
+    ASSERT_NE(s, nullptr);
+    // In the input's pixels whatever the working size (320 px wide, upsampled 3.2x or not).
+    EXPECT_NEAR(s->a.x(), 99.5, 0.6) << "min side " << min_side;
+    EXPECT_NEAR(s->b.x(), 99.5, 0.6) << "min side " << min_side;
+    EXPECT_GT(s->Length(), 200.0);
+    EXPECT_LT(s->Length(), 241.0);
+  }
+  LineSegmentOptions bad;
+  bad.min_working_side_px = bad.max_working_side_px + 1;
+  std::string error;
+  EXPECT_FALSE(bad.IsValid(&error));
+  EXPECT_NE(error.find("min_working_side_px"), std::string::npos);
 }
 
 TEST(LineSegmentsTest, MinLengthFilters) {
