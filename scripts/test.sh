@@ -21,7 +21,7 @@ cmake -S . -B build-tsan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCITYPOSE_S
   -DCITYPOSE_BUILD_BENCHMARKS=OFF >/dev/null
 ninja -C build-tsan -j"$JOBS" map_tile_cache_test map_map_pack_test server_worker_pool_test \
   integration_server_test
-# The one suppression is GDAL's start-up lock order inside OpenCV (not our code).
+# Suppressions are for third-party code only (tests/tsan.supp says why, one by one).
 (cd build-tsan && TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 suppressions=$PWD/../tests/tsan.supp" \
    ctest --output-on-failure --timeout 600 \
      -R '^(map/tile_cache_test|map/map_pack_test|server/worker_pool_test|integration/server_test)\.')

@@ -85,9 +85,10 @@ struct TranslationOptions {
   // single walls) the truth was never hypothesised; at the true rotation 17 of 100 Lower East
   // Side validation scenes scored better at the truth than at the answer. 2 m is inside the
   // refinement's basin: there, most likely within 1 / 2 / 4 m 56 / 70 / 77 -> 68 / 79 / 82 %
-  // (1.5 m: the same, for 14 ms more), for about 12 ms of one core. 0: off.
+  // (1.5 m: the same, for 14 ms more), for about 12 ms of one core. 0: off. grid_keep 100 and
+  // 400 gave the same answers on the validation scenes (LES and Heidelberg, 100 each).
   double grid_spacing_m = 2.0;
-  int grid_keep = 200;
+  int grid_keep = 100;
   // Distinct hypotheses (farther apart than distinct_m) rescored on all scored columns, and
   // how many of those are refined. 8 of 24 rather than 3 of 12: on 100 Manhattan renders
   // (label oracle) 62/73/78 % within 1/2/4 m instead of 58/68/76 %, for ~40 ms more CPU.
