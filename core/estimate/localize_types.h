@@ -61,7 +61,9 @@ struct LocalizeResult {
   double height_above_ground_m = kDefaultCameraHeightM;
   Eigen::Matrix3d world_from_cam = Eigen::Matrix3d::Identity();  // ENU at `position`
   double log_likelihood = 0.0;
-  double confidence = 0.0;  // 0..1
+  // 0..1: the translation stage's probability that its most likely position is within 2 m
+  // (translation_confidence.h); 0 when it did not run.
+  double confidence = 0.0;
   // The translation stage's most likely pose, also when it was unsure and `position` is the
   // sensor's: evaluations measure how often the confidence gate rejects a right answer, and
   // overlays draw the guess the estimator did not dare to return.

@@ -509,19 +509,21 @@ StatusOr<TranslationEstimate> EstimateTranslation(
                              : static_cast<double>(agreeing) / evidence->columns.size();
   }
   est.counters["edgeAgreement"] = est.edge_agreement;
-  est.counters["offsetFromSensorM"] = (est.position - sensor_position).norm();
-  est.counters["yawCorrectionDeg"] = RadToDeg(est.yaw_correction_rad);
-  est.counters["sensorAccuracyM"] = options.sensor_accuracy_m;
-  est.counters["gainOverSensorPerColumn"] =
-      (est.log_likelihood - est.sensor_log_likelihood) / camera.width;
+  // The confidence's inputs (translation_confidence.h), also reported as counters so that
+  // evaluations can refit it (citypose-fit-confidence reads them from eval.csv).
   TranslationConfidenceFeatures features;
   features.margin_per_column = est.margin_per_column;
   features.deficit_per_column = est.deficit_per_column;
   features.edge_agreement = est.edge_agreement;
-  features.offset_from_sensor_m = est.counters["offsetFromSensorM"];
+  features.offset_from_sensor_m = (est.position - sensor_position).norm();
   features.sensor_accuracy_m = options.sensor_accuracy_m;
-  features.yaw_correction_deg = est.counters["yawCorrectionDeg"];
-  features.gain_over_sensor_per_column = est.counters["gainOverSensorPerColumn"];
+  features.yaw_correction_deg = RadToDeg(est.yaw_correction_rad);
+  features.gain_over_sensor_per_column =
+      (est.log_likelihood - est.sensor_log_likelihood) / camera.width;
+  est.counters["offsetFromSensorM"] = features.offset_from_sensor_m;
+  est.counters["yawCorrectionDeg"] = features.yaw_correction_deg;
+  est.counters["sensorAccuracyM"] = features.sensor_accuracy_m;
+  est.counters["gainOverSensorPerColumn"] = features.gain_over_sensor_per_column;
   est.confidence = options.confidence.Confidence(features);
   est.localized = est.confidence >= options.confidence.min_confidence;
   char buffer[256];
@@ -529,7 +531,7 @@ StatusOr<TranslationEstimate> EstimateTranslation(
                 "translation %s: %.1f m from the sensor, yaw %+.2f deg, tilt %+.2f/%+.2f deg, "
                 "confidence %.2f",
                 est.localized ? "found" : "unsure, sensor position kept",
-                (est.position - sensor_position).norm(), RadToDeg(est.yaw_correction_rad),
+                features.offset_from_sensor_m, features.yaw_correction_deg,
                 RadToDeg(est.pitch_correction_rad), RadToDeg(est.roll_correction_rad),
                 est.confidence);
   est.message = buffer;
