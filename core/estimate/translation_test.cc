@@ -374,6 +374,46 @@ TEST(TranslationTest, RecoversSeededPosesWithTheTrueRotation) {
   EXPECT_GE(localized, kScenes / 2);
 }
 
+// The grid starts alone find the place: with every eq. 9 solution rejected (no corner can be
+// a kilometre deep) and no circle starts, without the grid only the sensor position is scored.
+TEST(TranslationTest, GridStartsFindThePoseWithoutCornerHypotheses) {
+  constexpr int kScenes = 8;
+  int with_grid = 0;
+  int without_grid = 0;
+  for (int k = 0; k < kScenes; ++k) {
+    const SampledScene s = Sample(100 + k);
+    const Eigen::Vector2d sensor = s.view.sensor_position.head<2>();
+    StatusOr<LocalMap> local = TestMap().QueryNeighbourhood(ToLatLon(sensor), 150.0);
+    ASSERT_TRUE(local.ok());
+    const Eigen::Vector2d truth =
+        local->frame.EnuFromWgs84(ToLatLon(s.scene.truth.cam_in_world.head<2>())).head<2>();
+    const FacadeProbabilityMap prob = FacadeProbabilityFromLabels(s.scene.render.label);
+    for (double spacing : {2.0, 0.0}) {
+      TranslationOptions options;
+      options.hypotheses.min_depth_m = 1000.0;
+      options.num_circle_starts = 0;
+      options.grid_spacing_m = spacing;
+      StatusOr<TranslationEstimate> est =
+          EstimateTranslation(s.scene.render.photo, prob, s.scene.camera,
+                              s.scene.truth.world_from_cam, 1.6, Eigen::Vector2d::Zero(), *local,
+                              options);
+      ASSERT_TRUE(est.ok()) << est.status().ToString();
+      EXPECT_EQ(est->counters.at("translationHypotheses"), 0.0);
+      const int within_1m = (est->position - truth).norm() < 1.0 ? 1 : 0;
+      if (spacing > 0.0) {
+        with_grid += within_1m;
+        EXPECT_GT(est->counters.at("gridStarts"), 100.0);
+      } else {
+        without_grid += within_1m;
+      }
+    }
+  }
+  std::printf("within 1 m: %d of %d with the grid, %d without\n", with_grid, kScenes,
+              without_grid);
+  EXPECT_GE(with_grid, kScenes / 2);
+  EXPECT_LE(without_grid, 1);
+}
+
 // The same through Localize(): the estimated rotation (orientation stage), then translation.
 TEST(TranslationTest, LocalizeRecoversSeededPosesWithTheEstimatedRotation) {
   constexpr int kScenes = 8;
