@@ -80,6 +80,13 @@ StatusOr<std::vector<Sample>> ReadSamples(const std::string& path) {
   return samples;
 }
 
+// The log loss of the best constant probability (the share of right answers): what a fit must
+// beat to have learnt anything.
+double ConstantLogLoss(int right, size_t count) {
+  const double p = static_cast<double>(right) / static_cast<double>(count);
+  return p <= 0.0 || p >= 1.0 ? 0.0 : -(p * std::log(p) + (1.0 - p) * std::log(1.0 - p));
+}
+
 // Per gate: what the answers would have been (the most likely position when confident, the
 // sensor's otherwise), and a reliability table of the confidence.
 void PrintGateTable(const std::vector<Sample>& samples, const TranslationConfidenceCalibration& c,
@@ -193,12 +200,7 @@ int Run(int argc, char** argv) {
       return 1;
     }
     std::printf("\nfit: log loss %.4f nats per scene (a constant: %.4f), %d Newton steps\n",
-                fit->mean_log_loss,
-                [&] {
-                  const double p = static_cast<double>(right) / samples.size();
-                  return p <= 0.0 || p >= 1.0 ? 0.0 : -(p * std::log(p) + (1 - p) * std::log(1 - p));
-                }(),
-                fit->iterations);
+                fit->mean_log_loss, ConstantLogLoss(right, samples.size()), fit->iterations);
     for (int k = 0; k < kTranslationConfidenceTerms; ++k) {
       calibration.weights[k] = fit->weights[k];
       std::printf("  %-16s %+.3f\n", names[k], fit->weights[k]);

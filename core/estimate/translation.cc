@@ -317,15 +317,10 @@ StatusOr<TranslationEstimate> EstimateTranslation(
     for (int i = -n; i <= n; ++i) {
       for (int j = -n; j <= n; ++j) {
         const Eigen::Vector2d p = sensor_position + options.grid_spacing_m * Eigen::Vector2d(i, j);
-        if ((p - sensor_position).norm() > r || map.index.BuildingContaining(p).has_value()) {
+        if ((p - sensor_position).norm() > r || map.index.BuildingContaining(p).has_value() ||
+            NearAWall(map, p, options.hypotheses.min_wall_clearance_m)) {
           continue;
         }
-        bool near_wall = false;
-        if (options.hypotheses.min_wall_clearance_m > 0.0) {
-          map.index.ForEachFacadeNear(p, options.hypotheses.min_wall_clearance_m,
-                                      [&](uint32_t) { near_wall = true; });
-        }
-        if (near_wall) continue;
         grid.emplace_back(scorer->Score(coarse_index, p, heading, options.prescreen_stride), p);
       }
     }

@@ -71,6 +71,13 @@ std::vector<uint32_t> CandidateCorners(const LocalMap& map, const Eigen::Vector2
   return out;
 }
 
+bool NearAWall(const LocalMap& map, const Eigen::Vector2d& p, double clearance_m) {
+  if (!(clearance_m > 0.0)) return false;
+  bool near = false;
+  map.index.ForEachFacadeNear(p, clearance_m, [&](uint32_t) { near = true; });
+  return near;
+}
+
 void GenerateTranslationHypotheses(const LocalMap& map, const Eigen::Vector2d& start,
                                    const Eigen::Vector2d& sensor, double heading_rad,
                                    const PinholeCamera& upright_camera,
@@ -114,12 +121,7 @@ void GenerateTranslationHypotheses(const LocalMap& map, const Eigen::Vector2d& s
             ++stats->occluded;
             continue;
           }
-          bool near_wall = false;
-          if (options.min_wall_clearance_m > 0.0) {
-            map.index.ForEachFacadeNear(s->position, options.min_wall_clearance_m,
-                                        [&](uint32_t) { near_wall = true; });
-          }
-          if (near_wall) {
+          if (NearAWall(map, s->position, options.min_wall_clearance_m)) {
             ++stats->inside_building;
             continue;
           }

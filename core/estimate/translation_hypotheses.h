@@ -66,6 +66,11 @@ std::vector<uint32_t> CandidateCorners(const LocalMap& map, const Eigen::Vector2
                                        double heading_rad, const PinholeCamera& upright_camera,
                                        const TranslationHypothesisOptions& options);
 
+// True when a façade of `map` is within clearance_m of `p` (never for clearance_m <= 0): a
+// camera there would stand in the wall. Hypotheses and the translation's grid starts both skip
+// such positions.
+bool NearAWall(const LocalMap& map, const Eigen::Vector2d& p, double clearance_m);
+
 // Appends to *out the hypotheses of one start. `columns` ascending (ColumnEvidence::columns);
 // `sensor` is the search centre (ENU).
 void GenerateTranslationHypotheses(const LocalMap& map, const Eigen::Vector2d& start,

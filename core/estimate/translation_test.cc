@@ -341,6 +341,32 @@ TEST(TranslationHypothesesTest, TheTruePositionIsAmongTheHypotheses) {
   EXPECT_GE(found, kScenes / 2);
 }
 
+// A sampled scene ready for the translation stage at the true rotation: the map about the
+// sensor position (the ENU origin), the true position in it, p(façade) from the label image.
+struct TrueRotationCase {
+  SampledScene s;
+  LocalMap local;
+  Eigen::Vector2d truth;
+  FacadeProbabilityMap prob;
+
+  StatusOr<TranslationEstimate> Run(const TranslationOptions& options) const {
+    return EstimateTranslation(s.scene.render.photo, prob, s.scene.camera,
+                               s.scene.truth.world_from_cam, 1.6, Eigen::Vector2d::Zero(), local,
+                               options);
+  }
+};
+
+StatusOr<TrueRotationCase> MakeTrueRotationCase(uint64_t seed) {
+  SampledScene sampled = Sample(seed);
+  StatusOr<LocalMap> local =
+      TestMap().QueryNeighbourhood(ToLatLon(sampled.view.sensor_position.head<2>()), 150.0);
+  if (!local.ok()) return local.status();
+  const Eigen::Vector2d truth =
+      local->frame.EnuFromWgs84(ToLatLon(sampled.scene.truth.cam_in_world.head<2>())).head<2>();
+  FacadeProbabilityMap prob = FacadeProbabilityFromLabels(sampled.scene.render.label);
+  return TrueRotationCase{std::move(sampled), std::move(local).value(), truth, std::move(prob)};
+}
+
 // The whole stage on seeded camera-sampler scenes (sensor noise like the paper's phone), with
 // the true rotation. Not every view shows two building corners, so the bar is on the share
 // recovered, and on confident answers being right.
@@ -349,16 +375,11 @@ TEST(TranslationTest, RecoversSeededPosesWithTheTrueRotation) {
   int within_half_m = 0;
   int localized = 0;
   for (int k = 0; k < kScenes; ++k) {
-    const SampledScene s = Sample(100 + k);
-    const Eigen::Vector2d sensor = s.view.sensor_position.head<2>();
-    StatusOr<LocalMap> local = TestMap().QueryNeighbourhood(ToLatLon(sensor), 150.0);
-    ASSERT_TRUE(local.ok());
-    const Eigen::Vector2d truth =
-        local->frame.EnuFromWgs84(ToLatLon(s.scene.truth.cam_in_world.head<2>())).head<2>();
-    const FacadeProbabilityMap prob = FacadeProbabilityFromLabels(s.scene.render.label);
-    StatusOr<TranslationEstimate> est =
-        EstimateTranslation(s.scene.render.photo, prob, s.scene.camera,
-                            s.scene.truth.world_from_cam, 1.6, Eigen::Vector2d::Zero(), *local, {});
+    StatusOr<TrueRotationCase> c = MakeTrueRotationCase(100 + k);
+    ASSERT_TRUE(c.ok()) << c.status().ToString();
+    const SampledScene& s = c->s;
+    const Eigen::Vector2d& truth = c->truth;
+    StatusOr<TranslationEstimate> est = c->Run({});
     ASSERT_TRUE(est.ok()) << est.status().ToString();
     const double error = (est->position - truth).norm();
     if (error < 0.5) ++within_half_m;
@@ -381,22 +402,15 @@ TEST(TranslationTest, GridStartsFindThePoseWithoutCornerHypotheses) {
   int with_grid = 0;
   int without_grid = 0;
   for (int k = 0; k < kScenes; ++k) {
-    const SampledScene s = Sample(100 + k);
-    const Eigen::Vector2d sensor = s.view.sensor_position.head<2>();
-    StatusOr<LocalMap> local = TestMap().QueryNeighbourhood(ToLatLon(sensor), 150.0);
-    ASSERT_TRUE(local.ok());
-    const Eigen::Vector2d truth =
-        local->frame.EnuFromWgs84(ToLatLon(s.scene.truth.cam_in_world.head<2>())).head<2>();
-    const FacadeProbabilityMap prob = FacadeProbabilityFromLabels(s.scene.render.label);
+    StatusOr<TrueRotationCase> c = MakeTrueRotationCase(100 + k);
+    ASSERT_TRUE(c.ok()) << c.status().ToString();
+    const Eigen::Vector2d& truth = c->truth;
     for (double spacing : {2.0, 0.0}) {
       TranslationOptions options;
       options.hypotheses.min_depth_m = 1000.0;
       options.num_circle_starts = 0;
       options.grid_spacing_m = spacing;
-      StatusOr<TranslationEstimate> est =
-          EstimateTranslation(s.scene.render.photo, prob, s.scene.camera,
-                              s.scene.truth.world_from_cam, 1.6, Eigen::Vector2d::Zero(), *local,
-                              options);
+      StatusOr<TranslationEstimate> est = c->Run(options);
       ASSERT_TRUE(est.ok()) << est.status().ToString();
       EXPECT_EQ(est->counters.at("translationHypotheses"), 0.0);
       const int within_1m = (est->position - truth).norm() < 1.0 ? 1 : 0;
