@@ -75,6 +75,8 @@ int Main(int argc, char** argv) {
     } else if (arg == "--min-length" && i + 1 < argc) {
       number(&orientation.vertical.min_length_px);
       orientation.yaw.min_length_px = orientation.vertical.min_length_px;
+    } else if (arg == "--no-manhattan") {
+      orientation.manhattan_without_facades = false;
     } else if (arg == "--no-joint") {
       orientation.joint_refinement = false;
     } else if (arg == "--vertical-weight-power" && i + 1 < argc) {
@@ -133,7 +135,8 @@ int Main(int argc, char** argv) {
           stderr,
           "usage: %s [--yud DIR] [--trials N] [--seed S] [--quick] [--vertical-sigma D] "
           "[--yaw-sigma D] [--candidate-angle D] [--min-length PX] "
-          "[--keep-below-horizon] [--no-joint] [--joint-lines] [--joint-weight-power P] "
+          "[--keep-below-horizon] [--no-joint] [--no-manhattan] [--joint-lines] "
+          "[--joint-weight-power P] "
           "[--vertical-weight-power P] [--vertical-top-only] [--yaw-weight-power P] "
           "[--yaw-min-tilt D] "
           "[--yaw-drop-below-horizon] [--no-reselect] [--joint-peaks N] "
@@ -179,9 +182,11 @@ int Main(int argc, char** argv) {
     configs.push_back({"default", LineDetector::kLsd, 0.0, up, false});
   }
   const size_t plain = configs.size();
-  for (size_t i = 0; i < plain; ++i) {  // the same with a ray-cast façade map
+  for (size_t i = 0; i < plain; ++i) {  // the same with a ray-cast façade map, and without map
     Config c = configs[i];
     c.map = yud::FacadeMap::kBox;
+    configs.push_back(c);
+    c.map = yud::FacadeMap::kNone;
     configs.push_back(c);
   }
 
@@ -208,8 +213,9 @@ int Main(int argc, char** argv) {
     const LineSegmentOptions defaults;
     const double longer = std::max(w, h) * c.resize;
     double effective_scale =
-        c.working_scale > 0.0 ? c.working_scale
-                              : std::min(defaults.working_scale, defaults.max_working_side_px / longer);
+        c.working_scale > 0.0
+            ? c.working_scale
+            : std::min(defaults.working_scale, defaults.max_working_side_px / longer);
     if (c.working_scale <= 0.0 && defaults.min_working_side_px > 0 &&
         longer * effective_scale < defaults.min_working_side_px) {
       effective_scale = defaults.min_working_side_px / longer;

@@ -12,6 +12,8 @@
 // [-max, max]. Façades are perpendicular to the two horizontal directions:
 //   - kManhattan: every segment may lie on any of the four façade orientations; the map-free
 //     solver (SolveYaw) must pick the assignment by consensus;
+//   - kNone: no façades: the vertical stage, then (OrientationOptions::manhattan_without_facades)
+//     the vertical refined on the horizontal lines' own Manhattan frame; heading the sensor's;
 //   - kBox: a square "street box" around the camera whose walls face it, assigned by 2D ray
 //     casts through the segments (EstimateYawFromFacades), as with a real map.
 
@@ -217,6 +219,18 @@ inline std::vector<Sample> Run(const std::vector<Photo>& photos, const RunOption
         const Eigen::Vector3d up = estimate.transpose() * Eigen::Vector3d::UnitZ();
         sample.vertical_stage_error_deg =
             RadToDeg(std::acos(std::clamp(up.dot(p.up_in_cam), -1.0, 1.0)));
+      }
+      // No map: what EstimateOrientation does without façades, the Manhattan refinement.
+      if (options.map == FacadeMap::kNone && options.orientation.manhattan_without_facades &&
+          vertical.ok() && vertical->found) {
+        start = ThreadCpuMs();
+        Eigen::Vector3d up;
+        if (RefineVerticalByManhattanFrame(segments, camera, *vertical, options.orientation, &up,
+                                           &sample.yaw_inliers)) {
+          estimate = AlignVertical(estimate, up);
+          sample.jointly_refined = true;
+        }
+        sample.vertical_ms += ms_since(start);
       }
 
       // Façade normals in the world: perpendicular to the true horizontal directions.

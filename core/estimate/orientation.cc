@@ -2,6 +2,7 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <optional>
@@ -249,6 +250,11 @@ bool OrientationOptions::IsValid(std::string* error) const {
     if (error != nullptr) *error = "max_joint_change_deg must be in [0, 90]";
     return false;
   }
+  if (!manhattan.IsValid(error)) return false;
+  if (!(max_manhattan_vertical_change_deg >= 0.0 && max_manhattan_vertical_change_deg <= 90.0)) {
+    if (error != nullptr) *error = "max_manhattan_vertical_change_deg must be in [0, 90]";
+    return false;
+  }
   return true;
 }
 
@@ -347,6 +353,38 @@ bool RefineOrientationJointly(const std::vector<LineSegment>& segments, const Pi
   return true;
 }
 
+bool RefineVerticalByManhattanFrame(const std::vector<LineSegment>& segments,
+                                    const PinholeCamera& camera, const VerticalEstimate& vertical,
+                                    const OrientationOptions& options, Eigen::Vector3d* up_in_cam,
+                                    int* horizontal_lines) {
+  if (!vertical.found) return false;
+  // The frame comes from the lines themselves, so the yaw it implies is within the heading
+  // window of the frame's estimate: no multi-start, no prior.
+  YawOptions yaw_options = options.yaw;
+  yaw_options.max_correction_deg = options.manhattan.refine_window_deg;
+  yaw_options.start_range_deg = 0.0;
+  yaw_options.heading_prior_sigma_deg = 0.0;
+  const std::vector<HorizontalLine> lines =
+      HorizontalLines(segments, camera, vertical.world_from_cam, yaw_options);
+  const std::optional<ManhattanHeading> heading =
+      EstimateManhattanHeading(lines, options.manhattan);
+  if (!heading.has_value()) return false;
+  const std::vector<std::vector<Eigen::Vector2d>> normals(lines.size(),
+                                                          ManhattanFacadeNormals(heading->psi_rad));
+  StatusOr<YawEstimate> frame = SolveYaw(lines, normals, vertical.world_from_cam, yaw_options);
+  if (!frame.ok() || !frame->found) return false;
+  Eigen::Matrix3d refined = frame->world_from_cam;
+  if (!RefineOrientationJointly(segments, camera, vertical, *frame, options, &refined, nullptr)) {
+    return false;
+  }
+  const Eigen::Vector3d up = (refined.transpose() * Eigen::Vector3d::UnitZ()).normalized();
+  const double change = RadToDeg(std::acos(std::clamp(up.dot(vertical.up_in_cam), -1.0, 1.0)));
+  if (!(change <= options.max_manhattan_vertical_change_deg)) return false;
+  *up_in_cam = up;
+  if (horizontal_lines != nullptr) *horizontal_lines = frame->inliers;
+  return true;
+}
+
 StatusOr<OrientationEstimate> EstimateOrientation(const std::vector<LineSegment>& segments,
                                                   const PinholeCamera& camera,
                                                   const Eigen::Matrix3d& sensor_world_from_cam,
@@ -407,13 +445,30 @@ StatusOr<OrientationEstimate> EstimateOrientation(const std::vector<LineSegment>
     result.timings_ms.emplace_back("joint", MsSince(start));
   }
 
+  if (options.manhattan_without_facades && result.vertical_corrected && !result.yaw_corrected) {
+    start = Clock::now();
+    Eigen::Vector3d up = result.vertical.up_in_cam;
+    if (RefineVerticalByManhattanFrame(segments, camera, result.vertical, options, &up,
+                                       &result.manhattan_lines)) {
+      // The heading stays where the vertical stage left it (the sensor's).
+      result.world_from_cam = AlignVertical(world_from_cam_v, up);
+      result.manhattan_refined = true;
+    }
+    result.timings_ms.emplace_back("manhattan", MsSince(start));
+  }
+
+  const std::string vertical_lines =
+      std::to_string(result.vertical.inliers) + " vertical" +
+      (result.manhattan_refined
+           ? " and " + std::to_string(result.manhattan_lines) + " Manhattan-frame horizontal"
+           : std::string());
   if (result.vertical_corrected && result.yaw_corrected) {
     result.message = "rotation corrected from " + std::to_string(result.vertical.inliers) +
                      " vertical and " + std::to_string(result.yaw.inliers) +
                      " façade line segments";
   } else if (result.vertical_corrected) {
-    result.message = "pitch and roll corrected from " + std::to_string(result.vertical.inliers) +
-                     " vertical line segments; " + yaw_message;
+    result.message =
+        "pitch and roll corrected from " + vertical_lines + " line segments; " + yaw_message;
   } else if (result.yaw_corrected) {
     result.message = "pitch and roll kept from the sensor (" + result.vertical.reason +
                      "); heading corrected from " + std::to_string(result.yaw.inliers) +

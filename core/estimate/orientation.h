@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "core/base/status.h"
+#include "core/estimate/manhattan_heading.h"
 #include "core/estimate/vertical_vanishing_point.h"
 #include "core/estimate/yaw_from_facades.h"
 #include "core/geo/camera.h"
@@ -73,6 +74,20 @@ struct OrientationOptions {
   // (the two-stage result); beyond, the inlier sets would disagree. 10 rather than 3: a
   // two-stage yaw 9 degrees off (York Urban, long non-Manhattan path edges) walks back.
   double max_joint_change_deg = 10.0;
+  // Without façades to align with (no map, or the yaw stage found none), pitch and roll are
+  // still refined with the horizontal lines: they are assigned to the lines' own Manhattan frame
+  // (manhattan_heading.h) and fitted jointly with the vertical lines as above; the heading stays
+  // the sensor's. The vertical stage alone fits a vanishing point whose lines often crowd one
+  // part of the photo (a 3-degree error from 30 lines on one building edge); the frame's two
+  // horizontal directions pin the vertical through their orthogonality. York Urban (51 real
+  // photos x 3, 1024x768, default lines): vertical median 0.73 -> 0.34 deg, under 2 deg 91 ->
+  // 97 %. Off for scenes that are not built on right angles.
+  bool manhattan_without_facades = true;
+  ManhattanHeadingOptions manhattan;
+  // The Manhattan refinement is rejected when it moves the vertical farther than this from the
+  // vertical stage's: the frame is an assumption, the vertical lines are evidence. York Urban's
+  // largest accepted correction that was right: 3.4 deg.
+  double max_manhattan_vertical_change_deg = 5.0;
 
   bool IsValid(std::string* error) const;
 };
@@ -82,7 +97,11 @@ struct OrientationEstimate {
   bool vertical_corrected = false;  // pitch and roll from the lines
   bool yaw_corrected = false;       // heading from the façades
   bool jointly_refined = false;     // all three angles refined on all inliers
-  double joint_change_deg = 0.0;    // how far the joint refinement moved the rotation
+  // Pitch and roll refined on the vertical lines and the horizontal lines' own Manhattan frame
+  // (no façades to align with); manhattan_lines horizontal lines took part.
+  bool manhattan_refined = false;
+  int manhattan_lines = 0;
+  double joint_change_deg = 0.0;  // how far the joint refinement moved the rotation
   VerticalEstimate vertical;
   YawEstimate yaw;
   int line_segments = 0;
@@ -118,6 +137,16 @@ bool RefineOrientationJointly(const std::vector<LineSegment>& segments, const Pi
                               const VerticalEstimate& vertical, const YawEstimate& yaw,
                               const OrientationOptions& options, Eigen::Matrix3d* world_from_cam,
                               double* change_deg);
+
+// The Manhattan refinement alone (OrientationOptions::manhattan_without_facades): from the
+// vertical stage's estimate, the vertical refined with the horizontal lines assigned to their
+// own Manhattan frame. True with *up_in_cam (unit, camera frame) and *horizontal_lines when a
+// frame was found and the refined vertical is within max_manhattan_vertical_change_deg of the
+// vertical stage's; false (outputs unchanged) otherwise.
+bool RefineVerticalByManhattanFrame(const std::vector<LineSegment>& segments,
+                                    const PinholeCamera& camera, const VerticalEstimate& vertical,
+                                    const OrientationOptions& options, Eigen::Vector3d* up_in_cam,
+                                    int* horizontal_lines);
 
 // The same from the photo, line detection included (timed as "lines").
 StatusOr<OrientationEstimate> EstimateOrientationFromImage(

@@ -446,6 +446,52 @@ TEST(OrientationTest, WithoutMapOnlyPitchAndRollAreCorrected) {
   EXPECT_FALSE(o->yaw_corrected);
   EXPECT_NE(o->message.find("heading kept"), std::string::npos) << o->message;
   EXPECT_LT(UpErrorDeg(o->world_from_cam, pose.world_from_cam), 0.01);
+  EXPECT_TRUE(o->manhattan_refined) << o->message;
+  // The heading stays the sensor's (the lines' own frame says nothing about north), up to what
+  // levelling the camera by the smallest rotation does to it.
+  EXPECT_NEAR(HeadingPitchRollFromWorldFromCam(o->world_from_cam).heading_deg,
+              HeadingPitchRollFromWorldFromCam(o->vertical.world_from_cam).heading_deg, 1e-6);
+  EXPECT_NEAR(HeadingPitchRollFromWorldFromCam(o->world_from_cam).heading_deg,
+              truth.heading_deg + 10.0, 1.0);
+}
+
+// Without a map, the horizontal lines' own Manhattan frame corrects a vertical that the
+// vertical lines alone get wrong: every vertical segment's top end is pushed 3 px to the right
+// (a consistent error, as lens distortion or a leaning pole makes), the horizontal ones exact.
+TEST(OrientationTest, WithoutMapTheManhattanFrameCorrectsABiasedVertical) {
+  const CameraPose pose = TruePose();
+  const HeadingPitchRoll truth = HeadingPitchRollFromWorldFromCam(pose.world_from_cam);
+  const Eigen::Matrix3d sensor = Perturbed(truth, 10.0, 3.0, 3.0);
+  std::vector<LineSegment> segments = SceneSegments(pose, Camera());
+  int biased = 0;
+  for (LineSegment& s : segments) {
+    const Eigen::Vector2d d = s.b - s.a;
+    if (std::abs(d.x()) > 0.3 * std::abs(d.y())) continue;  // not a vertical edge
+    (s.a.y() < s.b.y() ? s.a : s.b).x() += 8.0;
+    ++biased;
+  }
+  ASSERT_GE(biased, 10);
+  OrientationOptions options;
+  options.manhattan_without_facades = false;
+  StatusOr<OrientationEstimate> alone =
+      EstimateOrientation(segments, Camera(), sensor, nullptr, options);
+  options.manhattan_without_facades = true;
+  StatusOr<OrientationEstimate> manhattan =
+      EstimateOrientation(segments, Camera(), sensor, nullptr, options);
+  ASSERT_TRUE(alone.ok() && manhattan.ok());
+  ASSERT_TRUE(alone->vertical_corrected && manhattan->vertical_corrected);
+  EXPECT_FALSE(alone->manhattan_refined);
+  EXPECT_TRUE(manhattan->manhattan_refined) << manhattan->message;
+  EXPECT_GT(manhattan->manhattan_lines, 10);
+  EXPECT_NE(manhattan->message.find("Manhattan"), std::string::npos) << manhattan->message;
+  const double alone_error = UpErrorDeg(alone->world_from_cam, pose.world_from_cam);
+  const double manhattan_error = UpErrorDeg(manhattan->world_from_cam, pose.world_from_cam);
+  std::printf("biased verticals: up error %.3f deg alone, %.3f with the Manhattan frame\n",
+              alone_error, manhattan_error);
+  // The joint fit shares the disagreement among the three directions (kVanishingDirections):
+  // the vertical keeps part of its error, the rest goes to the horizontals' exact lines.
+  EXPECT_GT(alone_error, 0.3);
+  EXPECT_LT(manhattan_error, 0.75 * alone_error);
 }
 
 }  // namespace

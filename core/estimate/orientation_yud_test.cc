@@ -43,6 +43,7 @@ TEST_F(YudOrientationTest, VerticalFromLsdBeatsThePaper) {
   options.map = yud::FacadeMap::kNone;
   options.lines.detector = LineDetector::kLsd;  // the vertical stage alone, on LSD's lines
   options.lines.min_working_side_px = 0;
+  options.orientation.manhattan_without_facades = false;  // the minimal solver, nothing after
   const std::vector<double> e = Errors(yud::Run(*photos_, options), true);
   ASSERT_EQ(e.size(), photos_->size());
   const double median = yud::Median(e);
@@ -55,23 +56,30 @@ TEST_F(YudOrientationTest, VerticalFromLsdBeatsThePaper) {
 }
 
 // The default lines (FastLineDetector at 1024 px) in the production path: the vertical after
-// the joint fit with the façade lines (what the service returns when a map is there), and the
-// vertical stage alone (no façades), where FLD's lines are noisier than LSD's.
+// the joint fit with the façade lines (what the service returns when a map is there), without a
+// map (the vertical refined on the horizontal lines' own Manhattan frame: the goal of
+// a median under 0.5 deg and over 95 % under 2 is met here), and the vertical stage alone,
+// where FLD's lines are noisier than LSD's.
 TEST_F(YudOrientationTest, VerticalFromTheDefaultLines) {
   yud::RunOptions options;
   options.map = yud::FacadeMap::kManhattan;
   const std::vector<double> joint = Errors(yud::Run(*photos_, options), true);
   options.map = yud::FacadeMap::kNone;
+  const std::vector<double> no_map = Errors(yud::Run(*photos_, options), true);
+  options.orientation.manhattan_without_facades = false;
   const std::vector<double> alone = Errors(yud::Run(*photos_, options), true);
   ASSERT_EQ(joint.size(), photos_->size());
-  std::printf("YUD vertical, default lines: with façades median %.3f deg, <2: %.1f%%; stage alone "
-              "median %.3f deg, <2: %.1f%%\n",
-              yud::Median(joint), 100 * yud::ShareBelow(joint, 2.0), yud::Median(alone),
-              100 * yud::ShareBelow(alone, 2.0));
-  // Measured (one draw per photo, 640x480): with façades 0.39 deg and 96 %; alone 0.76 deg
-  // and 90 % (LSD alone: 0.54 deg and 96 %, the test above).
+  std::printf(
+      "YUD vertical, default lines: with façades median %.3f deg, <2: %.1f%%; no map "
+      "median %.3f deg, <2: %.1f%%; stage alone median %.3f deg, <2: %.1f%%\n",
+      yud::Median(joint), 100 * yud::ShareBelow(joint, 2.0), yud::Median(no_map),
+      100 * yud::ShareBelow(no_map, 2.0), yud::Median(alone), 100 * yud::ShareBelow(alone, 2.0));
+  // Measured (one draw per photo, 640x480): with façades 0.39 deg and 96 %; no map the same;
+  // alone 0.76 deg and 90 % (LSD alone: 0.54 deg and 96 %, the test above).
   EXPECT_LT(yud::Median(joint), 0.5);
   EXPECT_GE(yud::ShareBelow(joint, 2.0), 0.94);
+  EXPECT_LT(yud::Median(no_map), 0.5);
+  EXPECT_GE(yud::ShareBelow(no_map, 2.0), 0.94);
   EXPECT_LT(yud::Median(alone), 0.9);
   EXPECT_GE(yud::ShareBelow(alone, 2.0), 0.85);
 }
