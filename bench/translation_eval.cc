@@ -69,7 +69,6 @@ void ErrorRow(const char* label, const std::vector<double>& e) {
               share(4), Quantile(e, 0.5));
 }
 
-
 // Thread CPU time: wall time on a shared, loaded machine measures the neighbours' compiles.
 double ThreadCpuMs() {
   timespec ts{};
@@ -242,12 +241,13 @@ int Run(int argc, char** argv) {
     }
     total_ms.push_back(total);
     std::printf(
-        "%s sensor %5.1f m %4.1f deg | true-R: %6.2f m conf %.2f margin %.3f deficit %.3f agree %.2f "
+        "%s sensor %5.1f m %4.1f deg | true-R: %6.2f m conf %.2f margin %.3f deficit %.3f agree "
+        "%.2f "
         "L(truth)-L(est) "
         "%.0f cols %.0f hyps %.0f | full: %6.2f m %5.2f deg %s conf %.2f\n",
         stem.c_str(), row.sensor_m, row.sensor_rot_deg, row.truth_rot_m, row.truth_rot_conf,
-        row.margin, row.deficit, row.agreement, row.l_truth - row.l_est, row.cols, row.hyps, row.full_m,
-        row.full_rot_deg, row.full_localized ? "LOC" : "ORI", row.full_conf);
+        row.margin, row.deficit, row.agreement, row.l_truth - row.l_est, row.cols, row.hyps,
+        row.full_m, row.full_rot_deg, row.full_localized ? "LOC" : "ORI", row.full_conf);
     std::fflush(stdout);
     rows.push_back(row);
   }
@@ -279,6 +279,38 @@ int Run(int argc, char** argv) {
               worse, rows.size(), tr_worse);
   std::printf("rotation error median: sensor %.2f deg, Localize %.2f deg\n", Quantile(rot_s, 0.5),
               Quantile(rot_f, 0.5));
+  // Why the true-rotation most likely position is off: the search missed a better-scoring truth
+  // (L(truth) - L(est) above the tolerance), or eq. 10 itself scores the answer at least as well
+  // as the truth (with label images: the photo does not determine the position under the
+  // model, e.g. one wall filling the frame; with a classifier: also its errors). The second
+  // kind bounds what any maximiser of eq. 10 can reach on these scenes.
+  constexpr double kSearchToleranceNats = 50.0;
+  std::printf(
+      "\n| true rotation, most likely off by | scenes | search missed the truth | eq. 10 prefers "
+      "the answer |\n|---|---|---|---|\n");
+  for (double threshold : {1.0, 4.0}) {
+    int n = 0, search = 0, model = 0;
+    for (const Row& r : rows) {
+      if (!(r.truth_rot_m >= threshold)) continue;
+      ++n;
+      if (r.l_truth - r.l_est > kSearchToleranceNats) {
+        ++search;
+      } else {
+        ++model;
+      }
+    }
+    std::printf("| >= %.0f m | %d | %d | %d |\n", threshold, n, search, model);
+  }
+  {
+    int reachable = 0;
+    for (const Row& r : rows) {
+      reachable += r.truth_rot_m < 4.0 || r.l_truth - r.l_est > kSearchToleranceNats;
+    }
+    std::printf(
+        "an exact maximiser of eq. 10 at the true rotation: at most %.1f%% within 4 m "
+        "(search tolerance %.0f nats)\n",
+        rows.empty() ? 0.0 : 100.0 * reachable / rows.size(), kSearchToleranceNats);
+  }
   // Confidence calibration (true rotation run).
   std::printf("\n| confidence | scenes | error < 1 m | error < 2 m |\n|---|---|---|---|\n");
   for (double lo : {0.0, 0.25, 0.5, 0.75, 0.9}) {
