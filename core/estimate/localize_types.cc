@@ -4,9 +4,12 @@ namespace citypose {
 
 const char* LocalizeStatusName(LocalizeStatus status) {
   switch (status) {
-    case LocalizeStatus::kLocalized: return "LOCALIZED";
-    case LocalizeStatus::kOrientationOnly: return "ORIENTATION_ONLY";
-    case LocalizeStatus::kSensorOnly: return "SENSOR_ONLY";
+    case LocalizeStatus::kLocalized:
+      return "LOCALIZED";
+    case LocalizeStatus::kOrientationOnly:
+      return "ORIENTATION_ONLY";
+    case LocalizeStatus::kSensorOnly:
+      return "SENSOR_ONLY";
   }
   return "SENSOR_ONLY";
 }

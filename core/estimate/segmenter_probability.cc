@@ -56,12 +56,12 @@ FacadeProbabilityProvider MakeSegmenterProbabilityProvider(
 TranslationConfidenceCalibration PatchClassifierConfidenceCalibration() {
   TranslationConfidenceCalibration c;
   // citypose-fit-confidence on 350 renders of maps no evaluation uses (models/README.md). At
-  // 0.6 there: 260 localized, 55 / 71 / 75 % of the answers within 1 / 2 / 4 m, 2 % worse than
-  // the sensor. 0.6 picked on validation scenes (Lower East Side and Heidelberg, 100 each:
-  // 49 / 75 / 78 % and 54 / 62 / 69 %, none worse; 0.7: 47 / 70 / 73 and 52 / 60 / 65 %, none
-  // worse; 0.5: 51 / 77 / 80 and 57 / 68 / 74 %, 1 and 2 % worse).
-  c.weights = {-0.076, 0.946, 0.017, -0.028, -1.521, -0.541, 0.230};
-  c.min_confidence = 0.6;
+  // 0.5 there: 280 localized, 60 / 75 / 79 % of the answers within 1 / 2 / 4 m, 2.3 % worse
+  // than the sensor. 0.5 picked on validation scenes (Lower East Side and Heidelberg, 100 each:
+  // 57 / 76 / 80 % and 60 / 68 / 76 %, 1 % worse on each; 0.4: 59 / 78 / 82 and 62 / 70 / 78 %,
+  // 2 and 1 % worse; 0.6: 56 / 75 / 79 and 55 / 62 / 69 %, 1 and 0 % worse).
+  c.weights = {0.371, 0.997, 0.111, -0.027, -1.557, -0.584, 0.171};
+  c.min_confidence = 0.5;
   return c;
 }
 

@@ -39,15 +39,15 @@ FacadeProbabilityProvider MakeSegmenterProbabilityProvider(
     std::shared_ptr<const Segmenter> segmenter, const SegmenterProbabilityOptions& options = {});
 
 // The translation confidence calibration of the shipped patch classifier
-// (models/patch_segmenter.yml.gz), fitted with `citypose-eval-translation --fit-confidence` on
+// (models/patch_segmenter.yml.gz), fitted with `citypose-fit-confidence` on
 // rendered scenes of maps no evaluation uses (models/README.md has the command and the fit).
 // Refit when the model is retrained.
 TranslationConfidenceCalibration PatchClassifierConfidenceCalibration();
 
 // Configures `options` to run `segmenter` for the translation stage: the provider above, and
 // what is known of that kind of segmenter ("patch": the confidence calibration above and a
-// below-horizon weight of 0.3 for its noisy wall feet; others keep the options as they are). The server, citypose-eval and the benchmarks all call this,
-// so they answer alike.
+// below-horizon weight of 0.3 for its noisy wall feet; others keep the options as they are). The
+// server, citypose-eval and the benchmarks all call this, so they answer alike.
 void UseSegmenter(std::shared_ptr<const Segmenter> segmenter, LocalizerOptions* options,
                   const SegmenterProbabilityOptions& probability_options = {});
 

@@ -82,6 +82,10 @@ bool TranslationOptions::IsValid(std::string* error) const {
     return fail("refine yaw steps must be non-negative, min positive");
   }
   if (refine_max_evaluations < 0) return fail("refine_max_evaluations must be >= 0");
+  if (!(restart_radius_m > 0.0 && restart_radius_m <= 20.0) || restart_directions < 0 ||
+      restart_directions > 64) {
+    return fail("restart_radius_m in (0, 20], restart_directions in [0, 64]");
+  }
   if (refine_stride < 1 || refine_stride > 32) return fail("refine_stride in [1, 32]");
   if (prescreen_stride < 1 || prescreen_stride > 64) return fail("prescreen_stride in [1, 64]");
   if (prescreen_keep < 1) return fail("prescreen_keep must be >= 1");
@@ -443,6 +447,29 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   std::sort(best.begin(), best.end(),
             [](const Scored& a, const Scored& b) { return a.score > b.score; });
   est.timings_ms.emplace_back("refinement", MsSince(start));
+
+  // 6. Restarts on a circle around the winner (TranslationOptions::restart_radius_m).
+  if (options.restart_directions > 0) {
+    if (Status s = budget("restarts"); !s.ok()) return s;
+    start = Clock::now();
+    const Scored winner = best.front();
+    int improved = 0;
+    for (int k = 0; k < options.restart_directions; ++k) {
+      const double angle = 2.0 * std::numbers::pi * k / options.restart_directions;
+      Scored c = winner;
+      c.position += options.restart_radius_m * Eigen::Vector2d(std::cos(angle), std::sin(angle));
+      if ((c.position - sensor_position).norm() > options.hypotheses.search_radius_m) continue;
+      if (map.index.BuildingContaining(c.position).has_value()) continue;
+      refine(&c);
+      c.score = score_on(scored_index, c, 1);
+      if (c.score > best.front().score) {
+        best.front() = c;
+        ++improved;
+      }
+    }
+    est.counters["restartsImproved"] = improved;
+    est.timings_ms.emplace_back("restarts", MsSince(start));
+  }
   est.counters["refineEvaluations"] = evaluations;
 
   const Scored& winner = best.front();
@@ -499,9 +526,8 @@ StatusOr<TranslationEstimate> EstimateTranslation(
                         (it != edges.begin() && c - *std::prev(it) <= tol);
       agreeing += near ? 1 : 0;
     }
-    est.edge_agreement = evidence->columns.empty()
-                             ? 0.0
-                             : static_cast<double>(agreeing) / evidence->columns.size();
+    est.edge_agreement =
+        evidence->columns.empty() ? 0.0 : static_cast<double>(agreeing) / evidence->columns.size();
   }
   est.counters["edgeAgreement"] = est.edge_agreement;
   // The confidence's inputs (translation_confidence.h), also reported as counters so that
@@ -520,7 +546,7 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   est.counters["sensorAccuracyM"] = features.sensor_accuracy_m;
   est.counters["gainOverSensorPerColumn"] = features.gain_over_sensor_per_column;
   est.confidence = options.confidence.Confidence(features);
-  est.localized = est.confidence >= options.confidence.min_confidence;
+  est.localized = options.confidence.Localizes(features);
   char buffer[256];
   std::snprintf(buffer, sizeof(buffer),
                 "translation %s: %.1f m from the sensor, yaw %+.2f deg, tilt %+.2f/%+.2f deg, "

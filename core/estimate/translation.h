@@ -101,6 +101,19 @@ struct TranslationOptions {
   double refine_yaw_step_deg = 0.4;
   double refine_min_yaw_step_deg = 0.03;
   int refine_max_evaluations = 200;
+  // Restarts around the winner: after the refinement, the pattern search runs again from
+  // restart_directions points on a circle of restart_radius_m around the best pose, and the
+  // best on all scored columns wins. Why: the axis-aligned search stops in local optima a metre
+  // or two from the truth, where a near building's edges move fast with the position. With
+  // label images at the true rotation (citypose-eval-translation, 100 Heidelberg validation
+  // scenes) the search had missed a better-scoring truth in 17 scenes (most likely within
+  // 1 / 2 / 4 m 79 / 93 / 96 %); with 6 restarts at 1.5 m 92 / 95 / 96 % (16 restarts at 1
+  // and 2 m: 94 / 95 / 97 %; a larger first step instead: worse). With the patch classifier
+  // the likelihood itself is the limit: Localize()'s answers within 1 m 49 -> 56 % (Lower East
+  // Side validation), 54 -> 57 % (Heidelberg), for 11.5 ms of one core at the median.
+  // 0 directions: off.
+  double restart_radius_m = 1.5;
+  int restart_directions = 6;
   // Refinement scores every refine_stride-th scored column (then the result on all of them).
   int refine_stride = 2;
   double max_yaw_change_deg = 3.0;

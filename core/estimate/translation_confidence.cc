@@ -9,9 +9,8 @@ std::array<double, kTranslationConfidenceTerms> TranslationConfidenceTerms(
     const TranslationConfidenceFeatures& f) {
   // A non-finite input (an empty photo's NaN margin) counts as no evidence.
   const auto finite = [](double v) { return std::isfinite(v) ? v : 0.0; };
-  const double accuracy = std::isfinite(f.sensor_accuracy_m) && f.sensor_accuracy_m > 0.0
-                              ? f.sensor_accuracy_m
-                              : 10.0;
+  const double accuracy =
+      std::isfinite(f.sensor_accuracy_m) && f.sensor_accuracy_m > 0.0 ? f.sensor_accuracy_m : 10.0;
   return {1.0,
           std::log1p(std::max(finite(f.margin_per_column), 0.0)),
           finite(f.edge_agreement),
@@ -23,9 +22,15 @@ std::array<double, kTranslationConfidenceTerms> TranslationConfidenceTerms(
 
 const std::array<const char*, kTranslationConfidenceTerms>& TranslationConfidenceTermNames() {
   static const std::array<const char*, kTranslationConfidenceTerms> names = {
-      "bias", "log1p(margin)", "edge agreement", "deficit/10", "offset/accuracy", "|yaw| deg",
-      "log1p(gain)"};
+      "bias",      "log1p(margin)", "edge agreement", "deficit/10", "offset/accuracy",
+      "|yaw| deg", "log1p(gain)"};
   return names;
+}
+
+bool TranslationConfidenceCalibration::Localizes(
+    const TranslationConfidenceFeatures& features) const {
+  return features.margin_per_column >= min_margin_per_column &&
+         Confidence(features) >= min_confidence;
 }
 
 double TranslationConfidenceCalibration::Confidence(
@@ -42,6 +47,10 @@ bool TranslationConfidenceCalibration::IsValid(std::string* error) const {
       if (error != nullptr) *error = "confidence weights must be finite";
       return false;
     }
+  }
+  if (!(min_margin_per_column >= 0.0 && std::isfinite(min_margin_per_column))) {
+    if (error != nullptr) *error = "min_margin_per_column must be finite and >= 0";
+    return false;
   }
   if (!(min_confidence >= 0.0 && min_confidence <= 1.0)) {
     if (error != nullptr) *error = "min_confidence in [0, 1]";

@@ -64,9 +64,12 @@ TEST(TranslationConfidenceCalibration, ShippedWeightsReactTheRightWay) {
     ASSERT_TRUE(c.IsValid(&error)) << error;
     const TranslationConfidenceFeatures clear = ClearAnswer();
     EXPECT_GE(c.Confidence(clear), c.min_confidence);
+    EXPECT_TRUE(c.Localizes(clear));
     TranslationConfidenceFeatures f = clear;
     f.margin_per_column = 0.0;  // another place explains the photo as well
-    EXPECT_LT(c.Confidence(f), c.min_confidence);
+    EXPECT_FALSE(c.Localizes(f));
+    EXPECT_LT(c.Confidence(f), c.Confidence(clear));
+    f.margin_per_column = 2.0 * c.min_margin_per_column;
     EXPECT_LT(c.Confidence(f), c.Confidence(clear));
     f = clear;
     f.sensor_accuracy_m = 2.0;  // the same jump from a fix that claims 2 m
@@ -91,6 +94,10 @@ TEST(TranslationConfidenceCalibration, IsValidRejectsNonFiniteWeightsAndBadGates
   c.min_confidence = 1.5;
   EXPECT_FALSE(c.IsValid(&error));
   EXPECT_NE(error.find("min_confidence"), std::string::npos);
+  c = TranslationConfidenceCalibration{};
+  c.min_margin_per_column = -1.0;
+  EXPECT_FALSE(c.IsValid(&error));
+  EXPECT_NE(error.find("min_margin_per_column"), std::string::npos);
 }
 
 }  // namespace

@@ -410,6 +410,7 @@ TEST(TranslationTest, GridStartsFindThePoseWithoutCornerHypotheses) {
       options.hypotheses.min_depth_m = 1000.0;
       options.num_circle_starts = 0;
       options.grid_spacing_m = spacing;
+      options.restart_directions = 0;  // they would walk from the sensor position too
       StatusOr<TranslationEstimate> est = c->Run(options);
       ASSERT_TRUE(est.ok()) << est.status().ToString();
       EXPECT_EQ(est->counters.at("translationHypotheses"), 0.0);
@@ -422,10 +423,46 @@ TEST(TranslationTest, GridStartsFindThePoseWithoutCornerHypotheses) {
       }
     }
   }
-  std::printf("within 1 m: %d of %d with the grid, %d without\n", with_grid, kScenes,
-              without_grid);
+  std::printf("within 1 m: %d of %d with the grid, %d without\n", with_grid, kScenes, without_grid);
   EXPECT_GE(with_grid, kScenes / 2);
   EXPECT_LE(without_grid, 1);
+}
+
+// Restarts around the winner only ever replace it by a pose that scores better on all columns,
+// and on seeded scenes they find such poses: the axis-aligned search had stopped in a local
+// optimum (a clear escape: much likelier and nearer the truth). A small gain may also move the
+// answer along a flat direction of the likelihood, so the bar is on the likelihood.
+TEST(TranslationTest, RestartsAroundTheWinnerOnlyImproveTheLikelihood) {
+  constexpr int kScenes = 12;
+  int improved_scenes = 0;
+  int clear_escapes = 0;
+  for (int k = 0; k < kScenes; ++k) {
+    StatusOr<TrueRotationCase> c = MakeTrueRotationCase(100 + k);
+    ASSERT_TRUE(c.ok()) << c.status().ToString();
+    TranslationOptions without;
+    without.restart_directions = 0;
+    StatusOr<TranslationEstimate> a = c->Run(without);
+    StatusOr<TranslationEstimate> b = c->Run({});
+    ASSERT_TRUE(a.ok() && b.ok());
+    EXPECT_EQ(a->counters.count("restartsImproved"), 0u);
+    ASSERT_EQ(b->counters.count("restartsImproved"), 1u);
+    EXPECT_GE(b->log_likelihood, a->log_likelihood - 1e-6) << "scene " << k;
+    const double error_without = (a->position - c->truth).norm();
+    const double error_with = (b->position - c->truth).norm();
+    if (b->counters.at("restartsImproved") > 0.0) {
+      ++improved_scenes;
+      EXPECT_GT(b->log_likelihood, a->log_likelihood) << "scene " << k;
+    }
+    if (b->log_likelihood - a->log_likelihood > 50.0 && error_with < error_without - 0.1) {
+      ++clear_escapes;
+    }
+    std::printf("scene %d: %.2f m without restarts, %.2f m with, log-likelihood %+.1f\n", k,
+                error_without, error_with, b->log_likelihood - a->log_likelihood);
+  }
+  std::printf("restarts improved %d of %d scenes, %d clearly\n", improved_scenes, kScenes,
+              clear_escapes);
+  EXPECT_GE(improved_scenes, 1);
+  EXPECT_GE(clear_escapes, 1);
 }
 
 // The same through Localize(): the estimated rotation (orientation stage), then translation.
@@ -509,8 +546,7 @@ TEST(SegmenterProbabilityTest, UseSegmenterTunesTheTranslationForThePatchClassif
   ASSERT_TRUE(static_cast<bool>(patch.facade_probability));
   EXPECT_EQ(patch.translation.refine_tilt_step_deg, 0.0);
   EXPECT_EQ(patch.translation.scorer.below_horizon_weight, 0.3);
-  EXPECT_EQ(patch.translation.confidence.weights,
-            PatchClassifierConfidenceCalibration().weights);
+  EXPECT_EQ(patch.translation.confidence.weights, PatchClassifierConfidenceCalibration().weights);
   std::string error;
   EXPECT_TRUE(patch.IsValid(&error)) << error;
   StatusOr<FacadeProbabilityMap> p = patch.facade_probability(cv::Mat(30, 40, CV_8UC3));
@@ -521,8 +557,7 @@ TEST(SegmenterProbabilityTest, UseSegmenterTunesTheTranslationForThePatchClassif
   UseSegmenter(std::make_shared<FlatSegmenter>("enet"), &other);
   ASSERT_TRUE(static_cast<bool>(other.facade_probability));
   EXPECT_EQ(other.translation.refine_tilt_step_deg, defaults.translation.refine_tilt_step_deg);
-  EXPECT_EQ(other.translation.confidence.weights,
-            defaults.translation.confidence.weights);
+  EXPECT_EQ(other.translation.confidence.weights, defaults.translation.confidence.weights);
 }
 
 }  // namespace
