@@ -97,8 +97,10 @@ void PrintGateTable(const std::vector<Sample>& samples, const TranslationConfide
       "|\n|---|---|---|---|---|---|\n");
   for (double gate : {0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9}) {
     int localized = 0, worse = 0, below[3] = {0, 0, 0};
+    TranslationConfidenceCalibration gated = c;
+    gated.min_confidence = gate;
     for (const Sample& s : samples) {
-      const bool take = c.Confidence(s.features) >= gate;
+      const bool take = gated.Localizes(s.features);  // the service's rule, margin floor too
       const double e = take ? s.most_likely_m : s.sensor_m;
       localized += take;
       worse += take && s.most_likely_m > s.sensor_m;
@@ -142,8 +144,8 @@ int Run(int argc, char** argv) {
       "weights", po::value(&weights_text),
       "comma-separated weights to measure instead of fitting (as printed by a fit)");
   po::variables_map vm;
-  if (std::optional<int> exit = tools::ParseCommandLine("citypose-fit-confidence", argc, argv,
-                                                        desc, &vm)) {
+  if (std::optional<int> exit =
+          tools::ParseCommandLine("citypose-fit-confidence", argc, argv, desc, &vm)) {
     return *exit;
   }
   if (!(within_m > 0.0)) {

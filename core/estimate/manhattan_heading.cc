@@ -1,5 +1,6 @@
 #include "core/estimate/manhattan_heading.h"
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 

@@ -21,6 +21,7 @@
 
 #include <Eigen/Core>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include "core/estimate/yaw_from_facades.h"

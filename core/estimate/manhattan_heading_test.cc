@@ -56,6 +56,27 @@ TEST(ManhattanHeadingTest, FindsTheFrameAmongClutter) {
   }
 }
 
+// A frame on the 0 / 90 degree seam: its lines fall on both sides (89.6 and 0.4 degrees), and
+// they must still pile up as one peak.
+TEST(ManhattanHeadingTest, FindsAFrameAcrossTheSeamOfTheCircle) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> coordinate(-20.0, 20.0);
+  std::uniform_real_distribution<double> height(2.0, 15.0);
+  std::uniform_real_distribution<double> noise(-0.5, 0.5);
+  std::vector<HorizontalLine> lines;
+  for (int i = 0; i < 40; ++i) {
+    const Eigen::Vector3d p(coordinate(rng), 10.0 + coordinate(rng), height(rng));
+    lines.push_back(LineAt(p, 90.0 * (i % 4) + noise(rng)));
+  }
+  const std::optional<ManhattanHeading> h = EstimateManhattanHeading(lines, {});
+  ASSERT_TRUE(h.has_value());
+  double d = RadToDeg(h->psi_rad);
+  d -= 90.0 * std::round(d / 90.0);
+  EXPECT_LT(std::abs(d), 0.3);
+  EXPECT_EQ(h->lines, 40);
+  EXPECT_GT(h->peak_share, 0.99);
+}
+
 TEST(ManhattanHeadingTest, NoFrameInEvenlySpreadHeadings) {
   std::mt19937 rng(11);
   std::uniform_real_distribution<double> coordinate(-20.0, 20.0);

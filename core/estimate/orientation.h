@@ -3,7 +3,8 @@
 // The orientation stage (paper §3.1): line segments -> vertical vanishing point (R_v, pitch and
 // roll) -> yaw from façades (R_h) -> world_from_cam = R_h R_v. Each substage that cannot run
 // (too few lines, no façades) keeps what the previous one had and says so, down to the sensor
-// rotation; nothing here fails on photo content.
+// rotation; nothing here fails on photo content. Without façades, the vertical is refined on
+// the horizontal lines' own Manhattan frame instead (manhattan_heading.h), heading kept.
 
 #include <Eigen/Core>
 #include <opencv2/core/mat.hpp>

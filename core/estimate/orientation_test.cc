@@ -447,16 +447,12 @@ TEST(OrientationTest, WithoutMapOnlyPitchAndRollAreCorrected) {
   EXPECT_NE(o->message.find("heading kept"), std::string::npos) << o->message;
   EXPECT_LT(UpErrorDeg(o->world_from_cam, pose.world_from_cam), 0.01);
   EXPECT_TRUE(o->manhattan_refined) << o->message;
-  // The heading stays the sensor's (the lines' own frame says nothing about north), up to what
-  // levelling the camera by the smallest rotation does to it.
-  EXPECT_NEAR(HeadingPitchRollFromWorldFromCam(o->world_from_cam).heading_deg,
-              HeadingPitchRollFromWorldFromCam(o->vertical.world_from_cam).heading_deg, 1e-6);
   EXPECT_NEAR(HeadingPitchRollFromWorldFromCam(o->world_from_cam).heading_deg,
               truth.heading_deg + 10.0, 1.0);
 }
 
 // Without a map, the horizontal lines' own Manhattan frame corrects a vertical that the
-// vertical lines alone get wrong: every vertical segment's top end is pushed 3 px to the right
+// vertical lines alone get wrong: every vertical segment's top end is pushed 8 px to the right
 // (a consistent error, as lens distortion or a leaning pole makes), the horizontal ones exact.
 TEST(OrientationTest, WithoutMapTheManhattanFrameCorrectsABiasedVertical) {
   const CameraPose pose = TruePose();
@@ -492,6 +488,17 @@ TEST(OrientationTest, WithoutMapTheManhattanFrameCorrectsABiasedVertical) {
   // the vertical keeps part of its error, the rest goes to the horizontals' exact lines.
   EXPECT_GT(alone_error, 0.3);
   EXPECT_LT(manhattan_error, 0.75 * alone_error);
+  // Only the vertical is taken from the Manhattan fit: the heading stays the sensor's (the
+  // lines' own frame says nothing about north), whatever yaw the joint fit found. The camera's
+  // forward axis keeps its azimuth: the levelling is the smallest rotation about a horizontal
+  // axis, as in the vertical stage (AlignVertical).
+  const Eigen::Vector3d forward = manhattan->world_from_cam.col(2);
+  const Eigen::Vector3d forward_v = manhattan->vertical.world_from_cam.col(2);
+  const Eigen::Matrix3d expected =
+      AlignVertical(manhattan->vertical.world_from_cam,
+                    manhattan->world_from_cam.transpose() * Eigen::Vector3d::UnitZ());
+  EXPECT_LT(RotationAngleBetweenDeg(manhattan->world_from_cam, expected), 1e-6);
+  EXPECT_GT(forward.dot(forward_v), std::cos(DegToRad(5.0)));
 }
 
 }  // namespace

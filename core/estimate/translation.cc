@@ -462,14 +462,17 @@ StatusOr<TranslationEstimate> EstimateTranslation(
       if (map.index.BuildingContaining(c.position).has_value()) continue;
       refine(&c);
       c.score = score_on(scored_index, c, 1);
-      if (c.score > best.front().score) {
-        best.front() = c;
-        ++improved;
-      }
+      if (c.score > winner.score) ++improved;
+      // Kept beside the old winner, not in its place: if a restart walks more than
+      // runner_up_separation_m away, the old winner is the runner-up the margin must see.
+      best.push_back(c);
     }
-    est.counters["restartsImproved"] = improved;
+    std::sort(best.begin(), best.end(),
+              [](const Scored& a, const Scored& b) { return a.score > b.score; });
+    est.counters["restartsImproved"] = static_cast<double>(improved);
     est.timings_ms.emplace_back("restarts", MsSince(start));
   }
+  // Pattern-search evaluations of the refinement and the restarts.
   est.counters["refineEvaluations"] = evaluations;
 
   const Scored& winner = best.front();

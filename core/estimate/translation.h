@@ -110,7 +110,8 @@ struct TranslationOptions {
   // 1 / 2 / 4 m 79 / 93 / 96 %); with 6 restarts at 1.5 m 92 / 95 / 96 % (16 restarts at 1
   // and 2 m: 94 / 95 / 97 %; a larger first step instead: worse). With the patch classifier
   // the likelihood itself is the limit: Localize()'s answers within 1 m 49 -> 56 % (Lower East
-  // Side validation), 54 -> 57 % (Heidelberg), for 11.5 ms of one core at the median.
+  // Side validation), 54 -> 57 % (Heidelberg) before the confidence was refitted for the new
+  // search (57 and 60 % after), for 12 ms of one core at the median.
   // 0 directions: off.
   double restart_radius_m = 1.5;
   int restart_directions = 6;

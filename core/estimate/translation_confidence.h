@@ -42,14 +42,14 @@ struct TranslationConfidenceCalibration {
   // Confidence = S(weights . x), S the logistic, x = TranslationConfidenceTerms(features).
   // Default: the label-image oracle's weights (tests and evaluations without a classifier),
   // fitted like the patch classifier's (models/README.md) on the same 350 renders.
-  std::array<double, kTranslationConfidenceTerms> weights = {-1.133, 1.361,  0.183, -0.946,
-                                                             -0.771, -0.536, 0.441};
+  std::array<double, kTranslationConfidenceTerms> weights = {-1.149, 1.353,  0.182, -0.947,
+                                                             -0.769, -0.542, 0.452};
   // The confidence a position must reach to replace the sensor's (below it the stage says it
   // is unsure and the caller keeps the sensor position): the price of a wrong jump, picked per
   // source on validation scenes as the lowest gate with at most 1 % worse than the sensor
-  // (label oracle, 0.7: Lower East Side 81 / 84 / 87 % within 1 / 2 / 4 m, Heidelberg
-  // 80 / 86 / 87 %, 1 % worse on each; the patch classifier's is 0.5).
-  double min_confidence = 0.7;
+  // (label oracle, 0.6: Lower East Side 81 / 86 / 89 % within 1 / 2 / 4 m, Heidelberg
+  // 82 / 88 / 90 %, 1 % worse on each; the patch classifier's is 0.5).
+  double min_confidence = 0.6;
   // And the winner must beat the best pose runner_up_separation_m away by this much per column:
   // when another place explains the photo as well, no weight on the other terms makes the
   // answer safe, but the additive model can still add up past the gate (350 fitting renders

@@ -83,6 +83,22 @@ TEST(TranslationConfidenceCalibration, ShippedWeightsReactTheRightWay) {
   }
 }
 
+// The margin floor holds whatever the other terms say: a sure model still does not localize
+// an answer that another place explains as well.
+TEST(TranslationConfidenceCalibration, MarginFloorVetoesASureAnswer) {
+  TranslationConfidenceCalibration c;
+  c.weights = {10.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};  // confidence ~1 for every answer
+  c.min_margin_per_column = 0.05;
+  TranslationConfidenceFeatures f = ClearAnswer();
+  f.margin_per_column = 0.049;
+  EXPECT_GT(c.Confidence(f), 0.99);
+  EXPECT_FALSE(c.Localizes(f));
+  f.margin_per_column = 0.05;
+  EXPECT_TRUE(c.Localizes(f));
+  f.margin_per_column = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_FALSE(c.Localizes(f));
+}
+
 TEST(TranslationConfidenceCalibration, IsValidRejectsNonFiniteWeightsAndBadGates) {
   TranslationConfidenceCalibration c;
   std::string error;

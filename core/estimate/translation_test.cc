@@ -447,6 +447,9 @@ TEST(TranslationTest, RestartsAroundTheWinnerOnlyImproveTheLikelihood) {
     EXPECT_EQ(a->counters.count("restartsImproved"), 0u);
     ASSERT_EQ(b->counters.count("restartsImproved"), 1u);
     EXPECT_GE(b->log_likelihood, a->log_likelihood - 1e-6) << "scene " << k;
+    // Restarts stay where the search may go: inside the disc, outside the buildings.
+    EXPECT_LE(b->position.norm(), TranslationOptions().hypotheses.search_radius_m + 1e-9);
+    EXPECT_FALSE(c->local.index.BuildingContaining(b->position).has_value()) << "scene " << k;
     const double error_without = (a->position - c->truth).norm();
     const double error_with = (b->position - c->truth).norm();
     if (b->counters.at("restartsImproved") > 0.0) {
