@@ -26,6 +26,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 #include <random>
 #include <string>
 #include <vector>
@@ -204,9 +205,23 @@ inline std::vector<Sample> Run(const std::vector<Photo>& photos, const RunOption
       sample.lines_ms = ms_since(start);
       sample.segments = static_cast<int>(segments.size());
 
+      // No map: the production path, EstimateOrientation without façades (the vertical stage,
+      // then the Manhattan refinement when OrientationOptions::manhattan_without_facades).
+      // With a map: the vertical stage here, the yaw stage and the joint fit below.
       start = ThreadCpuMs();
-      StatusOr<VerticalEstimate> vertical =
-          EstimateVerticalVanishingPoint(segments, camera, sensor, options.orientation.vertical);
+      StatusOr<VerticalEstimate> vertical = InvalidArgumentError("orientation failed");
+      std::optional<OrientationEstimate> no_map;
+      if (options.map == FacadeMap::kNone) {
+        StatusOr<OrientationEstimate> o = EstimateOrientation(
+            segments, camera, sensor, std::vector<FacadeRayCast>{}, options.orientation);
+        if (o.ok()) {
+          vertical = o->vertical;
+          no_map = std::move(o).value();
+        }
+      } else {
+        vertical =
+            EstimateVerticalVanishingPoint(segments, camera, sensor, options.orientation.vertical);
+      }
       sample.vertical_ms = ms_since(start);
       Eigen::Matrix3d estimate = sensor;
       if (vertical.ok()) {
@@ -215,22 +230,12 @@ inline std::vector<Sample> Run(const std::vector<Photo>& photos, const RunOption
         sample.vertical_inliers = vertical->inliers;
         estimate = vertical->world_from_cam;
       }
-      {
-        const Eigen::Vector3d up = estimate.transpose() * Eigen::Vector3d::UnitZ();
-        sample.vertical_stage_error_deg =
-            RadToDeg(std::acos(std::clamp(up.dot(p.up_in_cam), -1.0, 1.0)));
-      }
-      // No map: what EstimateOrientation does without façades, the Manhattan refinement.
-      if (options.map == FacadeMap::kNone && options.orientation.manhattan_without_facades &&
-          vertical.ok() && vertical->found) {
-        start = ThreadCpuMs();
-        Eigen::Vector3d up;
-        if (RefineVerticalByManhattanFrame(segments, camera, *vertical, options.orientation, &up,
-                                           &sample.yaw_inliers)) {
-          estimate = AlignVertical(estimate, up);
-          sample.jointly_refined = true;
-        }
-        sample.vertical_ms += ms_since(start);
+      sample.vertical_stage_error_deg =
+          AngleBetweenDirectionsDeg(estimate.transpose() * Eigen::Vector3d::UnitZ(), p.up_in_cam);
+      if (no_map.has_value()) {
+        estimate = no_map->world_from_cam;
+        sample.jointly_refined = no_map->manhattan_refined;
+        sample.yaw_inliers = no_map->manhattan_lines;
       }
 
       // Façade normals in the world: perpendicular to the true horizontal directions.
@@ -273,7 +278,7 @@ inline std::vector<Sample> Run(const std::vector<Photo>& photos, const RunOption
       }
       sample.yaw_ms = options.map == FacadeMap::kNone ? 0.0 : ms_since(start);
       const Eigen::Vector3d up = estimate.transpose() * Eigen::Vector3d::UnitZ();
-      sample.vertical_error_deg = RadToDeg(std::acos(std::clamp(up.dot(p.up_in_cam), -1.0, 1.0)));
+      sample.vertical_error_deg = AngleBetweenDirectionsDeg(up, p.up_in_cam);
       sample.rotation_error_deg = RotationAngleBetweenDeg(estimate, truth);
       samples.push_back(sample);
     }

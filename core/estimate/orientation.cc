@@ -378,7 +378,7 @@ bool RefineVerticalByManhattanFrame(const std::vector<LineSegment>& segments,
     return false;
   }
   const Eigen::Vector3d up = (refined.transpose() * Eigen::Vector3d::UnitZ()).normalized();
-  const double change = RadToDeg(std::acos(std::clamp(up.dot(vertical.up_in_cam), -1.0, 1.0)));
+  const double change = AngleBetweenDirectionsDeg(up, vertical.up_in_cam);
   if (!(change <= options.max_manhattan_vertical_change_deg)) return false;
   *up_in_cam = up;
   if (horizontal_lines != nullptr) *horizontal_lines = frame->inliers;

@@ -152,7 +152,7 @@ Eigen::Matrix3d Perturbed(const HeadingPitchRoll& truth, double dh, double dp, d
 double UpErrorDeg(const Eigen::Matrix3d& estimated, const Eigen::Matrix3d& truth) {
   const Eigen::Vector3d a = estimated.transpose() * Eigen::Vector3d::UnitZ();
   const Eigen::Vector3d b = truth.transpose() * Eigen::Vector3d::UnitZ();
-  return RadToDeg(std::acos(std::clamp(a.dot(b), -1.0, 1.0)));
+  return AngleBetweenDirectionsDeg(a, b);
 }
 
 TEST(VerticalVanishingPointTest, ExactLinesRecoverPitchAndRoll) {

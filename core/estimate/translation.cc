@@ -30,10 +30,15 @@ struct Scored {
   double roll = 0.0;
 };
 
+// Most likely first.
+void SortByScore(std::vector<Scored>* scored) {
+  std::sort(scored->begin(), scored->end(),
+            [](const Scored& a, const Scored& b) { return a.score > b.score; });
+}
+
 // Greedy selection of the best hypotheses that are pairwise farther apart than `distinct_m`.
 std::vector<Scored> BestDistinct(std::vector<Scored> all, int count, double distinct_m) {
-  std::sort(all.begin(), all.end(),
-            [](const Scored& a, const Scored& b) { return a.score > b.score; });
+  SortByScore(&all);
   std::vector<Scored> out;
   const double d2 = distinct_m * distinct_m;
   for (const Scored& s : all) {
@@ -311,6 +316,11 @@ StatusOr<TranslationEstimate> EstimateTranslation(
     screened.push_back(
         {p, heading, scorer->Score(coarse_index, p, heading, options.coarse_stride)});
   }
+  // Where a start may be placed: in the search disc, outside the buildings.
+  const auto in_search_area = [&](const Eigen::Vector2d& p) {
+    return (p - sensor_position).norm() <= options.hypotheses.search_radius_m &&
+           !map.index.BuildingContaining(p).has_value();
+  };
   // The grid starts: every grid_spacing_m over the search disc, outside the buildings and off
   // the walls, pre-screened on the sparse columns, the grid_keep most likely screened like the
   // hypotheses.
@@ -321,8 +331,7 @@ StatusOr<TranslationEstimate> EstimateTranslation(
     for (int i = -n; i <= n; ++i) {
       for (int j = -n; j <= n; ++j) {
         const Eigen::Vector2d p = sensor_position + options.grid_spacing_m * Eigen::Vector2d(i, j);
-        if ((p - sensor_position).norm() > r || map.index.BuildingContaining(p).has_value() ||
-            NearAWall(map, p, options.hypotheses.min_wall_clearance_m)) {
+        if (!in_search_area(p) || NearAWall(map, p, options.hypotheses.min_wall_clearance_m)) {
           continue;
         }
         grid.emplace_back(scorer->Score(coarse_index, p, heading, options.prescreen_stride), p);
@@ -365,8 +374,7 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   }
   std::vector<Scored> best = BestDistinct(screened, options.num_rescored, options.distinct_m);
   for (Scored& s : best) s.score = scorer->Score(scored_index, s.position, s.heading);
-  std::sort(best.begin(), best.end(),
-            [](const Scored& a, const Scored& b) { return a.score > b.score; });
+  SortByScore(&best);
   est.sensor_log_likelihood = scorer->Score(scored_index, sensor_position, heading);
   est.timings_ms.emplace_back("scoring", MsSince(start));
   est.counters["scoredHypotheses"] = static_cast<double>(screened.size());
@@ -444,8 +452,7 @@ StatusOr<TranslationEstimate> EstimateTranslation(
     refine(&best[k]);
     best[k].score = score_on(scored_index, best[k], 1);
   }
-  std::sort(best.begin(), best.end(),
-            [](const Scored& a, const Scored& b) { return a.score > b.score; });
+  SortByScore(&best);
   est.timings_ms.emplace_back("refinement", MsSince(start));
 
   // 6. Restarts on a circle around the winner (TranslationOptions::restart_radius_m).
@@ -458,8 +465,7 @@ StatusOr<TranslationEstimate> EstimateTranslation(
       const double angle = 2.0 * std::numbers::pi * k / options.restart_directions;
       Scored c = winner;
       c.position += options.restart_radius_m * Eigen::Vector2d(std::cos(angle), std::sin(angle));
-      if ((c.position - sensor_position).norm() > options.hypotheses.search_radius_m) continue;
-      if (map.index.BuildingContaining(c.position).has_value()) continue;
+      if (!in_search_area(c.position)) continue;
       refine(&c);
       c.score = score_on(scored_index, c, 1);
       if (c.score > winner.score) ++improved;
@@ -467,8 +473,7 @@ StatusOr<TranslationEstimate> EstimateTranslation(
       // runner_up_separation_m away, the old winner is the runner-up the margin must see.
       best.push_back(c);
     }
-    std::sort(best.begin(), best.end(),
-              [](const Scored& a, const Scored& b) { return a.score > b.score; });
+    SortByScore(&best);
     est.counters["restartsImproved"] = static_cast<double>(improved);
     est.timings_ms.emplace_back("restarts", MsSince(start));
   }

@@ -217,7 +217,7 @@ StatusOr<VerticalEstimate> EstimateVerticalVanishingPoint(
   estimate.up_in_cam = d;
   estimate.inliers = static_cast<int>(inliers.size());
   estimate.inlier_rms_deg = std::sqrt(sum_sq / inliers.size());
-  estimate.correction_deg = RadToDeg(std::acos(std::clamp(d.dot(sensor_up), -1.0, 1.0)));
+  estimate.correction_deg = AngleBetweenDirectionsDeg(d, sensor_up);
   estimate.world_from_cam = AlignVertical(sensor_world_from_cam, d);
   return estimate;
 }

@@ -70,6 +70,10 @@ bool RotationFromQuaternion(const QuaternionWxyz& q, Eigen::Matrix3d* rotation) 
   return true;
 }
 
+double AngleBetweenDirectionsDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  return RadToDeg(std::acos(std::clamp(a.dot(b), -1.0, 1.0)));
+}
+
 double RotationAngleBetweenDeg(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
   const Eigen::Matrix3d relative = a.transpose() * b;
   const double c = std::clamp((relative.trace() - 1.0) / 2.0, -1.0, 1.0);

@@ -53,6 +53,9 @@ bool RotationFromQuaternion(const QuaternionWxyz& q, Eigen::Matrix3d* rotation);
 // Angle of the relative rotation a^T b (axis-angle magnitude), degrees: the paper's rotation error.
 double RotationAngleBetweenDeg(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b);
 
+// Angle between two unit directions, degrees in [0, 180] (acos of their clamped dot product).
+double AngleBetweenDirectionsDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b);
+
 // Wraps an angle in degrees to [0, 360).
 double WrapDeg360(double deg);
 // Wraps an angle in degrees to (-180, 180].

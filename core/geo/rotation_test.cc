@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <random>
 
 namespace citypose {
@@ -45,7 +46,8 @@ TEST(HeadingPitchRoll, RoundTripsTo1e9) {
   std::uniform_real_distribution<double> heading(0, 360), pitch(-89, 89), roll(-179, 179);
   for (int i = 0; i < 1000; ++i) {
     const HeadingPitchRoll in{heading(rng), pitch(rng), roll(rng)};
-    const HeadingPitchRoll out = HeadingPitchRollFromWorldFromCam(WorldFromCamFromHeadingPitchRoll(in));
+    const HeadingPitchRoll out =
+        HeadingPitchRollFromWorldFromCam(WorldFromCamFromHeadingPitchRoll(in));
     EXPECT_NEAR(WrapDeg180(out.heading_deg - in.heading_deg), 0.0, 1e-9);
     EXPECT_NEAR(out.pitch_deg, in.pitch_deg, 1e-9);
     EXPECT_NEAR(WrapDeg180(out.roll_deg - in.roll_deg), 0.0, 1e-9);
@@ -54,7 +56,8 @@ TEST(HeadingPitchRoll, RoundTripsTo1e9) {
 
 TEST(HeadingPitchRoll, StraightUpKeepsTheMatrix) {
   const Eigen::Matrix3d r = WorldFromCamFromHeadingPitchRoll({37, 90, 5});
-  const Eigen::Matrix3d back = WorldFromCamFromHeadingPitchRoll(HeadingPitchRollFromWorldFromCam(r));
+  const Eigen::Matrix3d back =
+      WorldFromCamFromHeadingPitchRoll(HeadingPitchRollFromWorldFromCam(r));
   EXPECT_LT(RotationAngleBetweenDeg(r, back), 1e-6);
 }
 
@@ -84,9 +87,11 @@ TEST(Quaternion, RejectsZeroAndNaN) {
 }
 
 TEST(RotationAngle, MatchesKnownAngles) {
-  EXPECT_NEAR(RotationAngleBetweenDeg(Eigen::Matrix3d::Identity(), RotationZ(DegToRad(30))), 30, 1e-9);
+  EXPECT_NEAR(RotationAngleBetweenDeg(Eigen::Matrix3d::Identity(), RotationZ(DegToRad(30))), 30,
+              1e-9);
   EXPECT_NEAR(RotationAngleBetweenDeg(RotationX(0.001), RotationX(0.002)), RadToDeg(0.001), 1e-9);
-  EXPECT_NEAR(RotationAngleBetweenDeg(Eigen::Matrix3d::Identity(), RotationX(DegToRad(180))), 180, 1e-6);
+  EXPECT_NEAR(RotationAngleBetweenDeg(Eigen::Matrix3d::Identity(), RotationX(DegToRad(180))), 180,
+              1e-6);
 }
 
 TEST(Wrap, Ranges) {
@@ -94,6 +99,17 @@ TEST(Wrap, Ranges) {
   EXPECT_DOUBLE_EQ(WrapDeg360(720), 0);
   EXPECT_DOUBLE_EQ(WrapDeg180(190), -170);
   EXPECT_DOUBLE_EQ(WrapDeg180(-180), 180);
+}
+
+TEST(AngleBetweenDirections, IsTheAngleAndSurvivesRounding) {
+  EXPECT_NEAR(AngleBetweenDirectionsDeg(Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY()), 90.0,
+              1e-12);
+  EXPECT_NEAR(AngleBetweenDirectionsDeg(Eigen::Vector3d::UnitZ(), -Eigen::Vector3d::UnitZ()), 180.0,
+              1e-12);
+  // A dot product a rounding above 1 is clamped, not NaN.
+  const Eigen::Vector3d a = Eigen::Vector3d(1.0, 1e-9, 0.0).normalized() * (1.0 + 1e-15);
+  EXPECT_TRUE(std::isfinite(AngleBetweenDirectionsDeg(a, a)));
+  EXPECT_NEAR(AngleBetweenDirectionsDeg(a, a), 0.0, 1e-5);
 }
 
 }  // namespace
