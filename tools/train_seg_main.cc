@@ -36,6 +36,8 @@ int main(int argc, char** argv) {
       "depth", po::value(&options.max_depth)->default_value(options.max_depth), "max tree depth")(
       "min-samples", po::value(&options.min_sample_count)->default_value(options.min_sample_count),
       "min samples per split node")(
+      "context-folds", po::value(&options.context_folds)->default_value(options.context_folds),
+      "folds of the auto-context stage (0: first forest only)")(
       "cells", po::value(&options.cells_per_photo)->default_value(options.cells_per_photo),
       "random cells per photo (and again per mirrored photo)")(
       "stride", po::value(&options.features.stride)->default_value(options.features.stride),
@@ -46,10 +48,12 @@ int main(int argc, char** argv) {
       "limit", po::value(&limit)->default_value(0), "use only the first N train photos (0 = all)")(
       "scenes", po::value(&scene_dirs)->composing(),
       "also train on the labelled scenes of this citypose-synth directory (repeatable); use maps "
-      "and seeds the evaluations do not")("scene-limit", po::value(&scene_limit)->default_value(0),
-                                          "use only the first N scenes of each directory (0 = all)");
+      "and seeds the evaluations do not")(
+      "scene-limit", po::value(&scene_limit)->default_value(0),
+      "use only the first N scenes of each directory (0 = all)");
   po::variables_map vm;
-  if (auto exit_code = citypose::tools::ParseCommandLine("citypose-train-seg", argc, argv, desc, &vm)) {
+  if (auto exit_code =
+          citypose::tools::ParseCommandLine("citypose-train-seg", argc, argv, desc, &vm)) {
     return *exit_code;
   }
   std::string error;
@@ -98,14 +102,16 @@ int main(int argc, char** argv) {
     last_phase = phase;
   };
   std::cerr << "training on " << stems->size() << " photos of " << data_dir << "/train.txt\n";
-  StatusOr<PatchTrainingReport> report =
-      TrainPatchClassifier(photos, options, out, progress);
+  StatusOr<PatchTrainingReport> report = TrainPatchClassifier(photos, options, out, progress);
   if (!report.ok()) {
     std::cerr << "citypose-train-seg: " << report.status().ToString() << "\n";
     return 1;
   }
   std::printf("photos            %d\n", report->photos);
   std::printf("cells             %d\n", report->samples);
+  std::printf("context stage     %s\n",
+              report->context_folds > 0 ? (std::to_string(report->context_folds) + " folds").c_str()
+                                        : "none");
   std::printf("temperature       %.2f\n", report->temperature);
   std::printf("vote floor        %.3f\n", report->vote_floor);
   std::printf("smoothing sigma   %.1f cells\n", report->smoothing_sigma_cells);

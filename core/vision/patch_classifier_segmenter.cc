@@ -35,7 +35,8 @@ namespace {
 using internal::FlatForest;
 
 constexpr const char* kModelFormat = "citypose-patch-segmenter";
-constexpr int kModelVersion = 1;
+// 2 added the optional context stage; version 1 files (single stage) still load.
+constexpr int kModelVersion = 2;
 
 // Channels summed by integral images.
 enum Channel { kL = 0, kU, kV, kMag, kOrient0, kLSquared = kOrient0 + 6, kNumChannels };
@@ -249,9 +250,9 @@ int OutputOfLabel(int label) {
 
 constexpr int kOutputs = static_cast<int>(kForestLabels.size());
 
-// Votes per cell and output (cells x kOutputs, row-major).
-std::vector<int> GridVotes(const FlatForest& forest, const PatchFeatures& features) {
-  const int cells = features.grid_size.area();
+// Votes per cell and output (cells x kOutputs, row-major) for one feature row per cell.
+std::vector<int> GridVotes(const FlatForest& forest, const cv::Mat& samples) {
+  const int cells = samples.rows;
   // Tree by tree over all cells: a tree's top levels stay in cache for the whole grid, which
   // is several times faster than walking every tree per cell once the forest exceeds the cache.
   std::vector<int> votes(static_cast<size_t>(cells) * kOutputs, 0);
@@ -261,13 +262,79 @@ std::vector<int> GridVotes(const FlatForest& forest, const PatchFeatures& featur
   const int32_t* right = forest.right.data();
   for (int32_t root : forest.roots) {
     for (int cell = 0; cell < cells; ++cell) {
-      const float* sample = features.samples.ptr<float>(cell);
+      const float* sample = samples.ptr<float>(cell);
       int32_t n = root;
       while (var[n] >= 0) n = sample[var[n]] <= threshold[n] ? left[n] : right[n];
       ++votes[static_cast<size_t>(cell) * kOutputs + left[n]];
     }
   }
   return votes;
+}
+
+// The auto-context stage's boxes, in cells of a grid whose longer side is 64 (they scale with
+// the grid), relative to the cell's centre; kToEdge reaches the grid's border. Unlike the pixel
+// boxes, one that falls outside the grid is not clamped: it reads as -1, "nothing there"
+// (the column above a top-row cell).
+constexpr std::array<Box, 10> kContextBoxes = {{
+    {-0.5f, -0.5f, 0.5f, 0.5f},              // the cell's own first-stage votes
+    {-2.5f, -2.5f, 2.5f, 2.5f},              // its neighbourhood
+    {-7.5f, -7.5f, 7.5f, 7.5f},              // the surface it is part of
+    {-1.5f, -kToEdge, 1.5f, -0.5f},          // the column above, to the top
+    {-1.5f, 0.5f, 1.5f, kToEdge},            // the column below, to the bottom
+    {-kToEdge, -1.5f, -0.5f, 1.5f},          // the row to the left
+    {0.5f, -1.5f, kToEdge, 1.5f},            // the row to the right
+    {-2.5f, -12.5f, 2.5f, -2.5f},            // just above
+    {-2.5f, 2.5f, 2.5f, 12.5f},              // just below
+    {-kToEdge, -kToEdge, kToEdge, kToEdge},  // the whole photo
+}};
+constexpr int kContextFeatureVersion = 1;
+constexpr int kContextFeatureCount = static_cast<int>(kContextBoxes.size()) * kOutputs;
+constexpr int kStackedFeatureCount = kFeatureCount + kContextFeatureCount;
+
+// The second stage's samples: each cell's features followed by the first stage's vote
+// fractions averaged over kContextBoxes.
+cv::Mat StackContext(const cv::Mat& samples, const std::vector<int>& votes, cv::Size grid,
+                     int trees) {
+  const int cells = grid.area();
+  cv::Mat stacked(cells, kStackedFeatureCount, CV_32F);
+  samples.copyTo(stacked.colRange(0, kFeatureCount));
+  std::array<cv::Mat, kOutputs> integral;
+  for (int k = 0; k < kOutputs; ++k) {
+    cv::Mat fraction(grid, CV_64F);
+    for (int cell = 0; cell < cells; ++cell) {
+      fraction.at<double>(cell / grid.width, cell % grid.width) =
+          static_cast<double>(votes[static_cast<size_t>(cell) * kOutputs + k]) / trees;
+    }
+    cv::integral(fraction, integral[k], CV_64F);
+  }
+  const float scale = static_cast<float>(std::max(grid.width, grid.height)) / 64.0f;
+  auto edge = [scale](float centre, float offset, int limit) {
+    if (offset >= kToEdge) return limit;
+    if (offset <= -kToEdge) return 0;
+    return std::clamp(static_cast<int>(std::lround(centre + offset * scale)), 0, limit);
+  };
+  for (int gy = 0; gy < grid.height; ++gy) {
+    for (int gx = 0; gx < grid.width; ++gx) {
+      float* f = stacked.ptr<float>(gy * grid.width + gx) + kFeatureCount;
+      const float cx = gx + 0.5f, cy = gy + 0.5f;
+      for (const Box& b : kContextBoxes) {
+        const int x0 = edge(cx, b.x0, grid.width), x1 = edge(cx, b.x1, grid.width);
+        const int y0 = edge(cy, b.y0, grid.height), y1 = edge(cy, b.y1, grid.height);
+        if (x1 <= x0 || y1 <= y0) {
+          for (int k = 0; k < kOutputs; ++k) *f++ = -1.0f;
+          continue;
+        }
+        const double inv_area = 1.0 / ((x1 - x0) * (y1 - y0));
+        for (int k = 0; k < kOutputs; ++k) {
+          const cv::Mat& ii = integral[k];
+          *f++ = static_cast<float>((ii.at<double>(y1, x1) - ii.at<double>(y0, x1) -
+                                     ii.at<double>(y1, x0) + ii.at<double>(y0, x0)) *
+                                    inv_area);
+        }
+      }
+    }
+  }
+  return stacked;
 }
 
 std::array<cv::Mat, kForestLabels.size()> ProbabilitiesFromVotes(const std::vector<int>& votes,
@@ -295,14 +362,16 @@ std::array<cv::Mat, kForestLabels.size()> ProbabilitiesFromVotes(const std::vect
   return maps;
 }
 
-// Calibrated, smoothed probabilities of the six forest outputs on the whole grid: what Segment
-// serves, and what the training calibration is fitted on, so the two cannot drift apart.
-std::array<cv::Mat, kForestLabels.size()> OutputProbabilities(const FlatForest& forest,
-                                                              const PatchFeatures& features,
-                                                              double temperature, double floor,
-                                                              double sigma) {
-  return ProbabilitiesFromVotes(GridVotes(forest, features), features.grid_size,
-                                static_cast<int>(forest.roots.size()), temperature, floor, sigma);
+// The last stage's votes on the whole grid: the first forest's, or with a context forest the
+// second's on the first's context. What Segment serves and what the training calibration is
+// fitted on, so the two cannot drift apart.
+std::vector<int> ModelVotes(const FlatForest& forest, const FlatForest* context_forest,
+                            const PatchFeatures& features) {
+  std::vector<int> votes = GridVotes(forest, features.samples);
+  if (context_forest == nullptr) return votes;
+  const cv::Mat stacked = StackContext(features.samples, votes, features.grid_size,
+                                       static_cast<int>(forest.roots.size()));
+  return GridVotes(*context_forest, stacked);
 }
 
 // The ml module's trees flattened into arrays: compact on disk, and a tight loop at run time
@@ -357,9 +426,24 @@ cv::Mat AsMat(const std::vector<T>& v) {
   return cv::Mat(v, /*copyData=*/true);
 }
 
+struct Calibration {
+  double temperature = 1.0;
+  double vote_floor = 0.0;
+  double smoothing_sigma_cells = 0.0;
+};
+
+void WriteForest(cv::FileStorage& fs, const std::string& prefix, const FlatForest& forest) {
+  fs << prefix + "roots" << AsMat(forest.roots);
+  fs << prefix + "var" << AsMat(forest.var);
+  fs << prefix + "threshold" << AsMat(forest.threshold);
+  fs << prefix + "left" << AsMat(forest.left);
+  fs << prefix + "right" << AsMat(forest.right);
+}
+
 Status WriteModel(const std::string& path, const FlatForest& forest,
-                  const PatchFeatureOptions& features, double temperature, double floor,
-                  const PatchTrainingReport& report, uint64_t seed) {
+                  const FlatForest* context_forest, const PatchFeatureOptions& features,
+                  const Calibration& calibration, const PatchTrainingReport& report,
+                  uint64_t seed) {
   // Written next to the target and renamed so a crash never leaves half a model in place.
   const std::string tmp = path + ".tmp.yml.gz";
   try {
@@ -372,19 +456,22 @@ Status WriteModel(const std::string& path, const FlatForest& forest,
     fs << "working_long_side" << features.working_long_side;
     fs << "stride" << features.stride;
     fs << "labels" << std::vector<int>(kForestLabels.begin(), kForestLabels.end());
-    fs << "temperature" << temperature;
-    fs << "vote_floor" << floor;
-    fs << "smoothing_sigma_cells" << report.smoothing_sigma_cells;
+    fs << "temperature" << calibration.temperature;
+    fs << "vote_floor" << calibration.vote_floor;
+    fs << "smoothing_sigma_cells" << calibration.smoothing_sigma_cells;
     fs << "trained_from"
        << "LabelMeFacade train.txt (non-commercial/research use only)";
     fs << "train_photos" << report.photos;
     fs << "train_samples" << report.samples;
     fs << "seed" << std::to_string(seed);
-    fs << "roots" << AsMat(forest.roots);
-    fs << "var" << AsMat(forest.var);
-    fs << "threshold" << AsMat(forest.threshold);
-    fs << "left" << AsMat(forest.left);
-    fs << "right" << AsMat(forest.right);
+    WriteForest(fs, "", forest);
+    fs << "context_stage" << (context_forest != nullptr ? 1 : 0);
+    if (context_forest != nullptr) {
+      fs << "context_feature_version" << kContextFeatureVersion;
+      fs << "context_feature_count" << kContextFeatureCount;
+      fs << "context_folds" << report.context_folds;
+      WriteForest(fs, "context_", *context_forest);
+    }
     fs.release();
   } catch (const cv::Exception& e) {
     return InternalError(std::string("cannot write model: ") + e.what());
@@ -404,12 +491,49 @@ bool ReadVector(const cv::FileNode& node, std::vector<T>* out) {
   return true;
 }
 
-// Samples, labels and photo index of random cells from each photo (and its mirror image).
-struct CellSet {
-  std::vector<float> values;  // row-major, kFeatureCount per cell
-  const float* row(int r) const { return values.data() + static_cast<size_t>(r) * kFeatureCount; }
-  std::vector<int> outputs;  // index into kForestLabels
-  std::vector<int> photo;
+// Reads one forest's arrays and checks that every index stays inside them, so a damaged file
+// cannot make Segment read out of bounds; trees are stored depth-first, so children come after
+// their parent (no cycles). Returns an empty string or what is wrong.
+std::string ReadForest(const cv::FileStorage& fs, const std::string& prefix, int feature_count,
+                       FlatForest* forest) {
+  if (!ReadVector(fs[prefix + "roots"], &forest->roots) ||
+      !ReadVector(fs[prefix + "var"], &forest->var) ||
+      !ReadVector(fs[prefix + "threshold"], &forest->threshold) ||
+      !ReadVector(fs[prefix + "left"], &forest->left) ||
+      !ReadVector(fs[prefix + "right"], &forest->right)) {
+    return prefix + "forest arrays missing or of the wrong type";
+  }
+  const size_t n = forest->var.size();
+  if (n == 0 || forest->roots.empty() || forest->threshold.size() != n ||
+      forest->left.size() != n || forest->right.size() != n) {
+    return prefix + "forest arrays have inconsistent sizes";
+  }
+  for (int32_t root : forest->roots) {
+    if (root < 0 || static_cast<size_t>(root) >= n) return prefix + "tree root out of range";
+  }
+  for (size_t i = 0; i < n; ++i) {
+    if (forest->var[i] < 0) {
+      if (forest->left[i] < 0 || forest->left[i] >= static_cast<int32_t>(kForestLabels.size())) {
+        return prefix + "leaf votes for an unknown class";
+      }
+    } else if (forest->var[i] >= feature_count || forest->left[i] <= static_cast<int32_t>(i) ||
+               forest->right[i] <= static_cast<int32_t>(i) ||
+               static_cast<size_t>(forest->left[i]) >= n ||
+               static_cast<size_t>(forest->right[i]) >= n || !std::isfinite(forest->threshold[i])) {
+      return prefix + "tree node " + std::to_string(i) + " is malformed";
+    }
+  }
+  return "";
+}
+
+// One photo (or its mirror image) of the training set: every cell's features and label, and
+// the random cells the forests grow on.
+struct TrainingGrid {
+  int photo = 0;
+  PatchFeatures features;
+  cv::Mat stacked;           // the second stage samples (StackContext), out of fold
+  cv::Mat outputs;           // CV_8U forest output per cell, 255 = unlabelled
+  std::vector<int> sampled;  // labelled cells, at most cells_per_photo
 };
 
 }  // namespace
@@ -443,6 +567,9 @@ bool PatchTrainingOptions::IsValid(std::string* error) const {
   if (cells_per_photo < 1) return fail("cells_per_photo must be >= 1");
   if (!(calibration_fraction > 0.0 && calibration_fraction < 0.9)) {
     return fail("calibration_fraction must be in (0, 0.9)");
+  }
+  if (context_folds < 0 || context_folds == 1 || context_folds > 20) {
+    return fail("context_folds must be 0 (no context stage) or in [2, 20]");
   }
   return true;
 }
@@ -487,6 +614,9 @@ StatusOr<PatchTrainingReport> TrainPatchClassifier(
   std::string error;
   if (!options.IsValid(&error)) return InvalidArgumentError(error);
   if (stems.size() < 2) return InvalidArgumentError("training needs at least two photos");
+  if (options.context_folds > 0 && stems.size() < static_cast<size_t>(options.context_folds)) {
+    return InvalidArgumentError("the context stage needs at least one photo per fold");
+  }
   const auto start = std::chrono::steady_clock::now();
   auto report_progress = [&progress](const char* phase, double fraction) {
     if (progress) progress(phase, fraction);
@@ -497,22 +627,23 @@ StatusOr<PatchTrainingReport> TrainPatchClassifier(
 
   // Calibration photos: a forest grown without them votes on all their cells, and the
   // temperature, floor and smoothing that minimise the held-out log loss of the served maps
-  // are kept for the final forest (grown on every photo).
+  // are kept for the final forest (grown on every photo). The same shuffled order deals the
+  // context folds.
   std::vector<int> photo_order(stems.size());
   std::iota(photo_order.begin(), photo_order.end(), 0);
   std::shuffle(photo_order.begin(), photo_order.end(), rng);
   const size_t held = std::max<size_t>(
       1, static_cast<size_t>(std::lround(options.calibration_fraction * stems.size())));
   std::vector<bool> is_held(stems.size(), false);
-  for (size_t i = 0; i < held; ++i) is_held[photo_order[i]] = true;
-  struct HeldPhoto {
-    PatchFeatures features;
-    cv::Mat outputs;  // CV_8U forest output per cell, 255 = unlabelled
-  };
-  std::vector<HeldPhoto> held_photos;
+  std::vector<int> fold(stems.size(), 0);
+  for (size_t i = 0; i < stems.size(); ++i) {
+    if (i < held) is_held[photo_order[i]] = true;
+    if (options.context_folds > 0)
+      fold[photo_order[i]] = static_cast<int>(i) % options.context_folds;
+  }
 
-  CellSet cells;
-  cells.values.reserve(stems.size() * options.cells_per_photo * 2 * kFeatureCount);
+  std::vector<TrainingGrid> grids;
+  grids.reserve(stems.size() * 2);
   for (size_t i = 0; i < stems.size(); ++i) {
     StatusOr<LabelledPhoto> photo = ReadLabelledPhoto(stems[i]);
     if (!photo.ok()) return photo.status();
@@ -526,55 +657,65 @@ StatusOr<PatchTrainingReport> TrainPatchClassifier(
       }
       StatusOr<PatchFeatures> features = ExtractPatchFeatures(bgr, options.features);
       if (!features.ok()) return features.status();
+      TrainingGrid g;
+      g.photo = static_cast<int>(i);
+      g.outputs.create(features->grid_size, CV_8U);
+      // The label at each cell centre: the pixel whose area contains it in the input photo.
+      const double sx = static_cast<double>(labels.cols) / features->working_size.width;
+      const double sy = static_cast<double>(labels.rows) / features->working_size.height;
+      for (int gy = 0; gy < features->grid_size.height; ++gy) {
+        for (int gx = 0; gx < features->grid_size.width; ++gx) {
+          const int px = std::min(labels.cols - 1,
+                                  static_cast<int>(options.features.stride * (gx + 0.5) * sx));
+          const int py = std::min(labels.rows - 1,
+                                  static_cast<int>(options.features.stride * (gy + 0.5) * sy));
+          const int output = OutputOfLabel(labels.at<uint8_t>(py, px));
+          g.outputs.at<uint8_t>(gy, gx) = static_cast<uint8_t>(output < 0 ? 255 : output);
+        }
+      }
       std::vector<int> order(features->grid_size.area());
       std::iota(order.begin(), order.end(), 0);
       std::shuffle(order.begin(), order.end(), rng);
       order.resize(std::min<size_t>(order.size(), options.cells_per_photo));
-      const double sx = static_cast<double>(labels.cols) / features->working_size.width;
-      const double sy = static_cast<double>(labels.rows) / features->working_size.height;
-      if (is_held[i] && flip == 0) {
-        HeldPhoto h;
-        h.outputs.create(features->grid_size, CV_8U);
-        for (int gy = 0; gy < features->grid_size.height; ++gy) {
-          for (int gx = 0; gx < features->grid_size.width; ++gx) {
-            const int px = std::min(labels.cols - 1,
-                                    static_cast<int>(options.features.stride * (gx + 0.5) * sx));
-            const int py = std::min(labels.rows - 1,
-                                    static_cast<int>(options.features.stride * (gy + 0.5) * sy));
-            const int output = OutputOfLabel(labels.at<uint8_t>(py, px));
-            h.outputs.at<uint8_t>(gy, gx) = static_cast<uint8_t>(output < 0 ? 255 : output);
-          }
-        }
-        h.features = *features;
-        held_photos.push_back(std::move(h));
-      }
       for (int cell : order) {
-        const int gx = cell % features->grid_size.width, gy = cell / features->grid_size.width;
-        // The label at the cell centre: the pixel whose area contains it in the input photo.
-        const int px =
-            std::min(labels.cols - 1, static_cast<int>(options.features.stride * (gx + 0.5) * sx));
-        const int py =
-            std::min(labels.rows - 1, static_cast<int>(options.features.stride * (gy + 0.5) * sy));
-        const int output = OutputOfLabel(labels.at<uint8_t>(py, px));
-        if (output < 0) continue;
-        const float* f = features->samples.ptr<float>(cell);
-        cells.values.insert(cells.values.end(), f, f + kFeatureCount);
-        cells.outputs.push_back(output);
-        cells.photo.push_back(static_cast<int>(i));
+        if (g.outputs.at<uint8_t>(cell / features->grid_size.width,
+                                  cell % features->grid_size.width) != 255) {
+          g.sampled.push_back(cell);
+        }
       }
+      g.features = std::move(*features);
+      grids.push_back(std::move(g));
     }
     report_progress("features", static_cast<double>(i + 1) / stems.size());
   }
 
-  auto grow = [&](const std::vector<int>& rows, const char* phase) -> StatusOr<FlatForest> {
-    cv::Mat samples(static_cast<int>(rows.size()), kFeatureCount, CV_32F);
-    cv::Mat responses(static_cast<int>(rows.size()), 1, CV_32S);
-    for (size_t r = 0; r < rows.size(); ++r) {
-      std::copy_n(cells.row(rows[r]), kFeatureCount, samples.ptr<float>(static_cast<int>(r)));
-      responses.at<int>(static_cast<int>(r)) = kForestLabels[cells.outputs[rows[r]]];
+  // The samples a stage sees: the features, or for the context stage the stacked ones.
+  auto samples_of = [](const TrainingGrid& g, bool context) -> const cv::Mat& {
+    return context ? g.stacked : g.features.samples;
+  };
+  // Grows a forest of one stage on the sampled cells of the grids `use` accepts.
+  auto grow = [&](const std::function<bool(const TrainingGrid&)>& use, bool context,
+                  const char* phase) -> StatusOr<FlatForest> {
+    const int cols = context ? kStackedFeatureCount : kFeatureCount;
+    int rows = 0;
+    for (const TrainingGrid& g : grids) {
+      if (use(g)) rows += static_cast<int>(g.sampled.size());
     }
-    cv::Mat var_type(kFeatureCount + 1, 1, CV_8U, cv::Scalar(cv::ml::VAR_ORDERED));
-    var_type.at<uint8_t>(kFeatureCount) = cv::ml::VAR_CATEGORICAL;
+    if (rows == 0) return InternalError("no labelled cells to grow a forest on");
+    cv::Mat samples(rows, cols, CV_32F);
+    cv::Mat responses(rows, 1, CV_32S);
+    int r = 0;
+    for (const TrainingGrid& g : grids) {
+      if (!use(g)) continue;
+      for (int cell : g.sampled) {
+        samples_of(g, context).row(cell).copyTo(samples.row(r));
+        responses.at<int>(r) = kForestLabels[g.outputs.at<uint8_t>(
+            cell / g.features.grid_size.width, cell % g.features.grid_size.width)];
+        ++r;
+      }
+    }
+    cv::Mat var_type(cols + 1, 1, CV_8U, cv::Scalar(cv::ml::VAR_ORDERED));
+    var_type.at<uint8_t>(cols) = cv::ml::VAR_CATEGORICAL;
     cv::Ptr<cv::ml::TrainData> data =
         cv::ml::TrainData::create(samples, cv::ml::ROW_SAMPLE, responses, cv::noArray(),
                                   cv::noArray(), cv::noArray(), var_type);
@@ -595,12 +736,12 @@ StatusOr<PatchTrainingReport> TrainPatchClassifier(
     const int checks = std::min(samples.rows, 500);
     cv::Mat reference;
     rtrees->getVotes(samples.rowRange(0, checks), reference, 0);
-    for (int r = 0; r < checks; ++r) {
+    for (int c = 0; c < checks; ++c) {
       std::array<int, kForestLabels.size()> votes;
-      ForestVotes(*flat, samples.ptr<float>(r), &votes);
+      ForestVotes(*flat, samples.ptr<float>(c), &votes);
       for (int j = 0; j < reference.cols; ++j) {
         const int output = OutputOfLabel(reference.at<int>(0, j));
-        if (output < 0 || votes[output] != reference.at<int>(r + 1, j)) {
+        if (output < 0 || votes[output] != reference.at<int>(c + 1, j)) {
           return InternalError("flattened forest disagrees with cv::ml::RTrees::getVotes");
         }
       }
@@ -608,34 +749,31 @@ StatusOr<PatchTrainingReport> TrainPatchClassifier(
     return flat;
   };
 
-  std::vector<int> fit_rows, all_rows(cells.outputs.size());
-  std::iota(all_rows.begin(), all_rows.end(), 0);
-  for (size_t r = 0; r < cells.outputs.size(); ++r) {
-    if (!is_held[cells.photo[r]]) fit_rows.push_back(static_cast<int>(r));
-  }
-
-  PatchTrainingReport report;
-  report.photos = static_cast<int>(stems.size());
-  report.samples = static_cast<int>(cells.outputs.size());
-  try {
-    StatusOr<FlatForest> calibration_forest = grow(fit_rows, "forest (calibration)");
-    if (!calibration_forest.ok()) return calibration_forest.status();
+  // The calibration of the last stage: a forest grown without the held-out photos, scored on
+  // all their cells (the originals, not their mirror images).
+  auto calibrate = [&](bool context, PatchTrainingReport* report) -> StatusOr<Calibration> {
+    StatusOr<FlatForest> forest = grow([&](const TrainingGrid& g) { return !is_held[g.photo]; },
+                                       context, "forest (calibration)");
+    if (!forest.ok()) return forest.status();
+    const int trees = static_cast<int>(forest->roots.size());
     // Votes do not depend on the calibration: count them once per held-out photo.
-    const int calibration_trees = static_cast<int>(calibration_forest->roots.size());
+    std::vector<const TrainingGrid*> held_grids;
     std::vector<std::vector<int>> held_votes;
-    for (const HeldPhoto& h : held_photos) {
-      held_votes.push_back(GridVotes(*calibration_forest, h.features));
+    for (size_t i = 0; i < grids.size(); i += 2) {  // grids alternate original, mirror
+      if (!is_held[grids[i].photo]) continue;
+      held_grids.push_back(&grids[i]);
+      held_votes.push_back(GridVotes(*forest, samples_of(grids[i], context)));
     }
     auto nll = [&](double t, double floor, double sigma) {
       double total = 0.0;
       int64_t n = 0;
-      for (size_t i = 0; i < held_photos.size(); ++i) {
-        const HeldPhoto& h = held_photos[i];
-        const auto maps = ProbabilitiesFromVotes(held_votes[i], h.features.grid_size,
-                                                 calibration_trees, t, floor, sigma);
-        for (int y = 0; y < h.outputs.rows; ++y) {
-          for (int x = 0; x < h.outputs.cols; ++x) {
-            const int k = h.outputs.at<uint8_t>(y, x);
+      for (size_t i = 0; i < held_grids.size(); ++i) {
+        const TrainingGrid& g = *held_grids[i];
+        const auto maps =
+            ProbabilitiesFromVotes(held_votes[i], g.features.grid_size, trees, t, floor, sigma);
+        for (int y = 0; y < g.outputs.rows; ++y) {
+          for (int x = 0; x < g.outputs.cols; ++x) {
+            const int k = g.outputs.at<uint8_t>(y, x);
             if (k == 255) continue;
             total -= std::log(std::max(1e-6f, maps[k].at<float>(y, x)));
             ++n;
@@ -644,7 +782,8 @@ StatusOr<PatchTrainingReport> TrainPatchClassifier(
       }
       return total / static_cast<double>(std::max<int64_t>(1, n));
     };
-    report.calibration_nll_before = nll(1.0, 1e-3, 0.0);
+    report->calibration_nll_before = nll(1.0, 1e-3, 0.0);
+    Calibration best_calibration;
     double best = std::numeric_limits<double>::infinity();
     int step = 0;
     const std::array<double, 4> sigmas = {0.0, 0.7, 1.0, 1.5};
@@ -655,23 +794,66 @@ StatusOr<PatchTrainingReport> TrainPatchClassifier(
           const double v = nll(t, floor, sigma);
           if (v < best) {
             best = v;
-            report.temperature = t;
-            report.vote_floor = floor;
-            report.smoothing_sigma_cells = sigma;
+            best_calibration = {t, floor, sigma};
           }
         }
         report_progress("calibration", static_cast<double>(++step) /
                                            static_cast<double>(sigmas.size() * floors.size()));
       }
     }
-    report.calibration_nll_after = best;
+    report->calibration_nll_after = best;
+    report->temperature = best_calibration.temperature;
+    report->vote_floor = best_calibration.vote_floor;
+    report->smoothing_sigma_cells = best_calibration.smoothing_sigma_cells;
+    return best_calibration;
+  };
 
-    StatusOr<FlatForest> forest = grow(all_rows, "forest (final)");
+  PatchTrainingReport report;
+  report.photos = static_cast<int>(stems.size());
+  for (const TrainingGrid& g : grids) report.samples += static_cast<int>(g.sampled.size());
+  report.context_folds = options.context_folds;
+  const auto all = [](const TrainingGrid&) { return true; };
+  try {
+    if (options.context_folds == 0) {
+      StatusOr<Calibration> calibration = calibrate(false, &report);
+      if (!calibration.ok()) return calibration.status();
+      StatusOr<FlatForest> forest = grow(all, false, "forest (final)");
+      if (!forest.ok()) return forest.status();
+      report.seconds =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      if (Status s = WriteModel(out_path, *forest, nullptr, options.features, *calibration, report,
+                                options.seed);
+          !s.ok()) {
+        return s;
+      }
+      return report;
+    }
+    // Out-of-fold context: each grid's second-stage samples come from a first forest that
+    // never saw its photo.
+    for (int k = 0; k < options.context_folds; ++k) {
+      StatusOr<FlatForest> fold_forest =
+          grow([&](const TrainingGrid& g) { return fold[g.photo] != k; }, false,
+               "forest (context fold)");
+      if (!fold_forest.ok()) return fold_forest.status();
+      const int trees = static_cast<int>(fold_forest->roots.size());
+      for (TrainingGrid& g : grids) {
+        if (fold[g.photo] != k) continue;
+        g.stacked = StackContext(g.features.samples, GridVotes(*fold_forest, g.features.samples),
+                                 g.features.grid_size, trees);
+      }
+      report_progress("context folds", static_cast<double>(k + 1) / options.context_folds);
+    }
+    // The served first forest grows on every photo.
+    StatusOr<FlatForest> forest = grow(all, false, "forest (first stage)");
     if (!forest.ok()) return forest.status();
+    StatusOr<Calibration> calibration = calibrate(true, &report);
+    if (!calibration.ok()) return calibration.status();
+    StatusOr<FlatForest> context_forest = grow(all, true, "forest (context stage)");
+    if (!context_forest.ok()) return context_forest.status();
     report.seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    if (Status s = WriteModel(out_path, *forest, options.features, report.temperature,
-                              report.vote_floor, report, options.seed);
+    if (Status s = WriteModel(out_path, *forest, &*context_forest, options.features, *calibration,
+                              report, options.seed);
         !s.ok()) {
       return s;
     }
@@ -706,8 +888,8 @@ StatusOr<std::unique_ptr<PatchClassifierSegmenter>> PatchClassifierSegmenter::Cr
     fs["version"] >> version;
     fs["feature_version"] >> feature_version;
     fs["feature_count"] >> feature_count;
-    if (version != kModelVersion) {
-      return fail("model version " + std::to_string(version) + ", this build reads " +
+    if (version < 1 || version > kModelVersion) {
+      return fail("model version " + std::to_string(version) + ", this build reads 1 to " +
                   std::to_string(kModelVersion));
     }
     if (feature_version != kPatchFeatureVersion || feature_count != kFeatureCount) {
@@ -735,36 +917,31 @@ StatusOr<std::unique_ptr<PatchClassifierSegmenter>> PatchClassifierSegmenter::Cr
         !(segmenter->smoothing_sigma_cells_ >= 0.0 && segmenter->smoothing_sigma_cells_ <= 10.0)) {
       return fail("calibration parameters out of range");
     }
-    if (!ReadVector(fs["roots"], &forest->roots) || !ReadVector(fs["var"], &forest->var) ||
-        !ReadVector(fs["threshold"], &forest->threshold) ||
-        !ReadVector(fs["left"], &forest->left) || !ReadVector(fs["right"], &forest->right)) {
-      return fail("forest arrays missing or of the wrong type");
+    if (std::string why = ReadForest(fs, "", kFeatureCount, forest.get()); !why.empty()) {
+      return fail(why);
+    }
+    int context_stage = 0;
+    if (version >= 2) fs["context_stage"] >> context_stage;
+    if (context_stage != 0) {
+      int context_version = 0, context_count = 0;
+      fs["context_feature_version"] >> context_version;
+      fs["context_feature_count"] >> context_count;
+      if (context_version != kContextFeatureVersion || context_count != kContextFeatureCount) {
+        return fail("context stage trained on layout v" + std::to_string(context_version) + " (" +
+                    std::to_string(context_count) + " features), this build computes v" +
+                    std::to_string(kContextFeatureVersion) + " (" +
+                    std::to_string(kContextFeatureCount) + "); retrain");
+      }
+      auto context_forest = std::make_shared<FlatForest>();
+      if (std::string why = ReadForest(fs, "context_", kStackedFeatureCount, context_forest.get());
+          !why.empty()) {
+        return fail(why);
+      }
+      segmenter->context_forest_ = std::move(context_forest);
     }
   } catch (const cv::Exception& e) {
     // Truncated or garbled gzip/YAML surfaces as a parse exception.
     return fail(std::string("cannot parse: ") + e.what());
-  }
-  // Every index must stay inside the arrays so a damaged file cannot make Segment read out of
-  // bounds; trees are stored depth-first, so children come after their parent (no cycles).
-  const size_t n = forest->var.size();
-  if (n == 0 || forest->roots.empty() || forest->threshold.size() != n ||
-      forest->left.size() != n || forest->right.size() != n) {
-    return fail("forest arrays have inconsistent sizes");
-  }
-  for (int32_t root : forest->roots) {
-    if (root < 0 || static_cast<size_t>(root) >= n) return fail("tree root out of range");
-  }
-  for (size_t i = 0; i < n; ++i) {
-    if (forest->var[i] < 0) {
-      if (forest->left[i] < 0 || forest->left[i] >= static_cast<int32_t>(kForestLabels.size())) {
-        return fail("leaf votes for an unknown class");
-      }
-    } else if (forest->var[i] >= kFeatureCount || forest->left[i] <= static_cast<int32_t>(i) ||
-               forest->right[i] <= static_cast<int32_t>(i) ||
-               static_cast<size_t>(forest->left[i]) >= n ||
-               static_cast<size_t>(forest->right[i]) >= n || !std::isfinite(forest->threshold[i])) {
-      return fail("tree node " + std::to_string(i) + " is malformed");
-    }
   }
   segmenter->forest_ = std::move(forest);
   return segmenter;
@@ -826,8 +1003,10 @@ StatusOr<SegmentationResult> PatchClassifierSegmenter::Segment(const cv::Mat& bg
     SegmentationResult result;
     result.input_size = bgr.size();
     result.working_size = features.grid_size;
-    auto maps =
-        OutputProbabilities(*forest_, features, temperature_, vote_floor_, smoothing_sigma_cells_);
+    const FlatForest& last = context_forest_ != nullptr ? *context_forest_ : *forest_;
+    auto maps = ProbabilitiesFromVotes(ModelVotes(*forest_, context_forest_.get(), features),
+                                       features.grid_size, static_cast<int>(last.roots.size()),
+                                       temperature_, vote_floor_, smoothing_sigma_cells_);
     const int factor = options_.edge_refinement_factor;
     // The photo at the served maps' size: the guided filter's guide and the colour steps' pixels.
     const cv::Size served =

@@ -13,6 +13,13 @@
 //
 // The forest has six outputs: other, façade wall, sky, vegetation, ground, window. Façade in the
 // result is wall + window. LabelMeFacade has no roof class, so p(roof) is zero with this model.
+//
+// Optionally a second, auto-context stage (Tu and Bai, "Auto-context and its application to
+// high-level vision tasks and 3D brain image segmentation", PAMI 2010): a second forest sees
+// the same features plus the first forest's vote fractions averaged over boxes around the cell
+// (the cell, 5x5 and 15x15 cells, the column above and below, the row left and right, far above,
+// far below, the whole photo). A patch alone cannot tell a glass façade from the sky it mirrors;
+// the class layout around it can ("sky" with façade on both sides and ground under it).
 
 #include <array>
 #include <functional>
@@ -70,6 +77,12 @@ struct PatchTrainingOptions {
   // Fraction of the training photos held out to fit the probability calibration; the final
   // forest is then grown on all photos.
   double calibration_fraction = 0.2;
+  // Folds for the auto-context stage; 0 trains the first forest only. The second forest must
+  // learn from first-stage votes as they look on photos the first forest never saw (on its own
+  // training photos they are overconfident), so each photo's context comes from a first forest
+  // grown without its fold (the photo and its mirror image share a fold). Costs about
+  // `context_folds` more forests of training time; serving costs one more forest pass.
+  int context_folds = 4;
 
   bool IsValid(std::string* error) const;
 };
@@ -77,6 +90,7 @@ struct PatchTrainingOptions {
 struct PatchTrainingReport {
   int photos = 0;
   int samples = 0;
+  int context_folds = 0;  // 0: single-stage model
   double temperature = 1.0;
   double vote_floor = 0.0;
   double smoothing_sigma_cells = 0.0;
@@ -142,6 +156,7 @@ class PatchClassifierSegmenter final : public Segmenter {
   std::string name() const override { return "patch"; }
 
   const PatchFeatureOptions& feature_options() const { return features_; }
+  bool has_context_stage() const { return context_forest_ != nullptr; }
   double temperature() const { return temperature_; }
   double smoothing_sigma_cells() const { return smoothing_sigma_cells_; }
 
@@ -151,10 +166,13 @@ class PatchClassifierSegmenter final : public Segmenter {
   PatchClassifierOptions options_;
   PatchFeatureOptions features_;
   double temperature_ = 1.0;
+  // The calibration of the last stage's votes.
   double vote_floor_ = 0.0;
   double smoothing_sigma_cells_ = 0.0;
-  // Immutable after Create, so concurrent Segment calls only read it.
+  // Immutable after Create, so concurrent Segment calls only read them. context_forest_ is
+  // null for a single-stage model.
   std::shared_ptr<const internal::FlatForest> forest_;
+  std::shared_ptr<const internal::FlatForest> context_forest_;
 };
 
 // The model shipped with the repository: <source dir>/models/patch_segmenter.yml.gz.

@@ -176,6 +176,91 @@ TEST(PatchClassifierSegmenterTest, CorruptedModelsAreClearErrors) {
   }
 }
 
+// A two-leaf forest in OpenCV's YAML: the root splits on feature `var` at 0.5, the left leaf
+// votes for output 1 (façade wall), the right one for output 2 (sky).
+std::string TinyForestYaml(const std::string& prefix, int var) {
+  auto matrix = [&prefix](const std::string& name, const char* type, const std::string& data,
+                          int rows) {
+    return prefix + name + ": !!opencv-matrix\n   rows: " + std::to_string(rows) +
+           "\n   cols: 1\n   dt: " + type + "\n   data: [ " + data + " ]\n";
+  };
+  return matrix("roots", "i", "0", 1) + matrix("var", "i", std::to_string(var) + ", -1, -1", 3) +
+         matrix("threshold", "f", "0.5, 0., 0.", 3) + matrix("left", "i", "1, 1, 2", 3) +
+         matrix("right", "i", "2, -1, -1", 3);
+}
+
+std::string TinyModelYaml(int version, const std::string& context) {
+  return "%YAML:1.0\n---\nformat: \"citypose-patch-segmenter\"\nversion: " +
+         std::to_string(version) + "\nfeature_version: " + std::to_string(kPatchFeatureVersion) +
+         "\nfeature_count: " + std::to_string(PatchFeatureCount()) +
+         "\nworking_long_side: 128\nstride: 8\nlabels: [0, 1, 2, 4, 5, 6]\n"
+         "temperature: 1.0\nvote_floor: 0.01\nsmoothing_sigma_cells: 0.0\n" +
+         TinyForestYaml("", 0) + context;
+}
+
+// Version 1 files (one forest) still load; a version 2 file's context stage is read and used,
+// and a context stage of another layout or with out-of-range nodes is refused.
+TEST(PatchClassifierSegmenterTest, ContextStageLoadsAndIsChecked) {
+  // Context feature 0 of the stacked row follows the features: the cell's own vote fraction of
+  // output 0 ("other"), which the tiny first forest never votes for, so every cell is façade.
+  const int stacked_first = PatchFeatureCount();
+  const std::string context_header =
+      "context_stage: 1\ncontext_feature_version: 1\ncontext_feature_count: 60\n"
+      "context_folds: 2\n";
+  struct Case {
+    std::string name;
+    std::string content;
+    bool loads;
+    bool context;
+  };
+  const std::vector<Case> cases = {
+      {"v1.yml", TinyModelYaml(1, ""), true, false},
+      {"v2_single.yml", TinyModelYaml(2, "context_stage: 0\n"), true, false},
+      {"v2_context.yml",
+       TinyModelYaml(2, context_header + TinyForestYaml("context_", stacked_first)), true, true},
+      {"v2_layout.yml",
+       TinyModelYaml(2,
+                     "context_stage: 1\ncontext_feature_version: 1\ncontext_feature_count: "
+                     "59\n" +
+                         TinyForestYaml("context_", stacked_first)),
+       false, false},
+      {"v2_out_of_range.yml",
+       TinyModelYaml(2, context_header + TinyForestYaml("context_", stacked_first + 60)), false,
+       false},
+      {"v2_no_context_forest.yml", TinyModelYaml(2, context_header), false, false},
+  };
+  const cv::Mat photo(96, 128, CV_8UC3, cv::Scalar(200, 120, 40));
+  for (const Case& c : cases) {
+    const std::string path = TempPath(c.name);
+    {
+      std::ofstream out(path, std::ios::binary);
+      out << c.content;
+    }
+    PatchClassifierOptions options;
+    options.model_path = path;
+    options.sky_colour_power = 0.0;
+    options.vegetation_colour_power = 0.0;
+    auto segmenter = PatchClassifierSegmenter::Create(options);
+    std::filesystem::remove(path);
+    if (!c.loads) {
+      ASSERT_FALSE(segmenter.ok()) << c.name;
+      EXPECT_EQ(segmenter.status().code(), StatusCode::kDataLoss) << c.name;
+      EXPECT_NE(segmenter.status().message().find(path), std::string::npos) << c.name;
+      continue;
+    }
+    ASSERT_TRUE(segmenter.ok()) << c.name << ": " << segmenter.status().ToString();
+    EXPECT_EQ((*segmenter)->has_context_stage(), c.context) << c.name;
+    auto seg = (*segmenter)->Segment(photo);
+    ASSERT_TRUE(seg.ok()) << c.name;
+    // The first forest alone calls this photo sky or façade by its L mean (feature 0); the
+    // context forest always says façade.
+    if (c.context) {
+      const cv::Mat facade = seg->ProbabilityAt(SegClass::kFacade, photo.size());
+      EXPECT_GT(cv::mean(facade)[0], 0.9) << c.name;
+    }
+  }
+}
+
 // Measured with the committed model on val photos 1-5 (citypose-eval-seg --limit 5), minus a
 // margin for other OpenCV builds and JPEG decoders.
 constexpr double kFacadeFloor = 0.68;  // measured 0.747

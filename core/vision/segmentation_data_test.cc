@@ -72,10 +72,13 @@ TEST(SegmentationDataTest, BadScenesAreClearErrors) {
   EXPECT_EQ(ReadScenePhoto(dir.Path(""), "junk").status().code(), StatusCode::kDataLoss);
 }
 
-// The training path end to end on rendered-scene inputs: a small forest learns sky above façade
-// and the written model serves it.
-TEST(SegmentationDataTest, PatchClassifierTrainsOnScenes) {
-  TempDir dir("seg_train_scenes");
+// The training path end to end on rendered-scene inputs, with and without the context stage: a
+// small forest learns sky above façade and the written model serves it.
+class PatchTrainingTest : public ::testing::TestWithParam<int> {};
+
+TEST_P(PatchTrainingTest, TrainsOnScenes) {
+  const int folds = GetParam();
+  TempDir dir("seg_train_scenes_" + std::to_string(folds));
   std::vector<LabelledPhotoRef> photos;
   for (int i = 0; i < 6; ++i) {
     const std::string stem = "scene_" + std::to_string(i);
@@ -87,15 +90,18 @@ TEST(SegmentationDataTest, PatchClassifierTrainsOnScenes) {
   options.max_depth = 6;
   options.cells_per_photo = 120;
   options.features.working_long_side = 128;
+  options.context_folds = folds;
   const std::string model = dir.Path("model.yml.gz");
   StatusOr<PatchTrainingReport> report = TrainPatchClassifier(photos, options, model, nullptr);
   ASSERT_TRUE(report.ok()) << report.status().ToString();
   EXPECT_EQ(report->photos, 6);
+  EXPECT_EQ(report->context_folds, folds);
 
   PatchClassifierOptions serve;
   serve.model_path = model;
   auto segmenter = PatchClassifierSegmenter::Create(serve);
   ASSERT_TRUE(segmenter.ok()) << segmenter.status().ToString();
+  EXPECT_EQ((*segmenter)->has_context_stage(), folds > 0);
   StatusOr<LabelledPhoto> probe = ReadScenePhoto(dir.Path(""), "scene_2");  // horizon at row 40
   ASSERT_TRUE(probe.ok());
   auto seg = (*segmenter)->Segment(probe->bgr);
@@ -104,6 +110,24 @@ TEST(SegmentationDataTest, PatchClassifierTrainsOnScenes) {
   const cv::Mat facade = seg->ProbabilityAt(SegClass::kFacade, probe->bgr.size());
   EXPECT_GT(sky.at<float>(10, 64), 0.5f);
   EXPECT_GT(facade.at<float>(80, 64), 0.5f);
+}
+
+INSTANTIATE_TEST_SUITE_P(ContextFolds, PatchTrainingTest, ::testing::Values(0, 3),
+                         [](const ::testing::TestParamInfo<int>& param_info) {
+                           return param_info.param == 0
+                                      ? std::string("SingleStage")
+                                      : "Context" + std::to_string(param_info.param) + "Folds";
+                         });
+
+TEST(PatchTrainingOptionsTest, ContextFoldsAreChecked) {
+  PatchTrainingOptions options;
+  std::string error;
+  EXPECT_TRUE(options.IsValid(&error)) << error;
+  options.context_folds = 1;  // one fold would grow its context forest on nothing
+  EXPECT_FALSE(options.IsValid(&error));
+  EXPECT_NE(error.find("context_folds"), std::string::npos);
+  options.context_folds = -2;
+  EXPECT_FALSE(options.IsValid(&error));
 }
 
 }  // namespace
