@@ -4,7 +4,10 @@
 // one core, and a reliability table of p(façade) (eq. 10 uses log p, so calibration matters).
 //
 //   citypose-eval-seg [--data DIR] [--model FILE] [--enet-model FILE] [--backends patch,enet]
-//                     [--limit N] [--enet-limit N] [--timing-runs N]
+//                     [--limit N] [--enet-limit N] [--timing-runs N] [--per-photo CSV]
+//
+// --per-photo writes one row per photo and backend (IoU of façade, sky, vegetation, ground and
+// pixel accuracy, windows merged into façade), to find the photos a change helps or breaks.
 
 #include <algorithm>
 #include <array>
@@ -14,6 +17,7 @@
 #include <cstdio>
 #include <ctime>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <memory>
 #include <opencv2/core.hpp>
@@ -50,7 +54,9 @@ struct Evaluation {
   std::string working;
 };
 
-void Score(const SegmentationResult& result, const cv::Mat& truth, Evaluation* eval) {
+// Returns the photo's own confusion, which `eval` also accumulates.
+SegmentationConfusion Score(const SegmentationResult& result, const cv::Mat& truth,
+                            Evaluation* eval) {
   const cv::Mat labels = result.LabelsAt(truth.size());
   StatusOr<FacadeProbabilityMap> served = FacadeProbabilityFromSegmentation(result, truth.size());
   if (served.ok() && !served->window_mask.empty()) {
@@ -60,7 +66,9 @@ void Score(const SegmentationResult& result, const cv::Mat& truth, Evaluation* e
     eval->window_fp += cv::countNonZero(~is_window & said_window);
     eval->window_fn += cv::countNonZero(is_window & ~said_window);
   }
-  eval->confusion.Add(truth, labels);
+  SegmentationConfusion photo;
+  photo.Add(truth, labels);
+  eval->confusion.Merge(photo);
   const cv::Mat p = result.ProbabilityAt(SegClass::kFacade, truth.size());
   for (int y = 0; y < truth.rows; ++y) {
     const uint8_t* t = truth.ptr<uint8_t>(y);
@@ -77,6 +85,7 @@ void Score(const SegmentationResult& result, const cv::Mat& truth, Evaluation* e
       eval->bin_facade[bin] += is_facade;
     }
   }
+  return photo;
 }
 
 std::string Fmt(double v) {
@@ -109,7 +118,7 @@ int main(int argc, char** argv) {
   std::string enet_model =
       std::string(CITYPOSE_SOURCE_DIR) + "/../shared/data/models/enet-cityscapes/enet-model.net";
   std::string backends = "patch,enet";
-  std::string scenes_dir;
+  std::string scenes_dir, per_photo_path;
   int limit = 0, enet_limit = 0, timing_runs = 20;
   double smoothing = PatchClassifierOptions{}.smoothing_sigma_cells;
   int refine = PatchClassifierOptions{}.edge_refinement_factor;
@@ -127,6 +136,9 @@ int main(int argc, char** argv) {
       "refine", po::value(&refine), "patch segmenter edge refinement factor (0 = off)")(
       "refine-eps", po::value(&refine_eps), "patch segmenter guided filter eps")(
       "timing-runs", po::value(&timing_runs), "timed runs per backend at 1024x768")(
+      "per-photo", po::value(&per_photo_path),
+      "also write per-photo IoUs to this CSV (photo, backend, facade, sky, vegetation, ground, "
+      "acc)")(
       "scenes", po::value(&scenes_dir),
       "score on the labelled scenes of this citypose-synth directory instead of LabelMeFacade val "
       "(the classifier on the renderer's domain)");
@@ -146,8 +158,8 @@ int main(int argc, char** argv) {
   cv::setNumThreads(1);
 
   StatusOr<std::vector<std::string>> stems = scenes_dir.empty()
-                                                  ? ReadSegmentationSplit(data_dir, "val.txt")
-                                                  : ListLabelledScenes(scenes_dir);
+                                                 ? ReadSegmentationSplit(data_dir, "val.txt")
+                                                 : ListLabelledScenes(scenes_dir);
   const LabelledPhotoRef::Layout layout = scenes_dir.empty()
                                               ? LabelledPhotoRef::Layout::kLabelMeFacade
                                               : LabelledPhotoRef::Layout::kScene;
@@ -192,6 +204,15 @@ int main(int argc, char** argv) {
     }
   }
 
+  std::ofstream per_photo;
+  if (!per_photo_path.empty()) {
+    per_photo.open(per_photo_path);
+    if (!per_photo) {
+      std::cerr << "citypose-eval-seg: cannot write " << per_photo_path << "\n";
+      return 1;
+    }
+    per_photo << "photo,backend,facade,sky,vegetation,ground,acc\n";
+  }
   std::vector<Evaluation> evals(segmenters.size());
   cv::Mat timing_photo;
   for (size_t i = 0; i < stems->size(); ++i) {
@@ -210,7 +231,15 @@ int main(int argc, char** argv) {
                   << result.status().ToString() << "\n";
         return 1;
       }
-      Score(*result, photo->labels, &evals[s]);
+      const SegmentationConfusion c = Score(*result, photo->labels, &evals[s]);
+      if (per_photo.is_open()) {
+        per_photo << (*stems)[i] << ',' << segmenters[s]->name();
+        for (SegClass k :
+             {SegClass::kFacade, SegClass::kSky, SegClass::kVegetation, SegClass::kGround}) {
+          per_photo << ',' << c.MergedIoU(static_cast<int>(k));
+        }
+        per_photo << ',' << c.MergedPixelAccuracy() << '\n';
+      }
       ++evals[s].photos;
     }
     if ((i + 1) % 20 == 0 || i + 1 == stems->size()) {

@@ -36,8 +36,10 @@ int main(int argc, char** argv) {
       "depth", po::value(&options.max_depth)->default_value(options.max_depth), "max tree depth")(
       "min-samples", po::value(&options.min_sample_count)->default_value(options.min_sample_count),
       "min samples per split node")(
+      "context-stages", po::value(&options.context_stages)->default_value(options.context_stages),
+      "auto-context stages after the first forest (0: first forest only)")(
       "context-folds", po::value(&options.context_folds)->default_value(options.context_folds),
-      "folds of the auto-context stage (0: first forest only)")(
+      "folds for the context stages' out-of-fold votes")(
       "cells", po::value(&options.cells_per_photo)->default_value(options.cells_per_photo),
       "random cells per photo (and again per mirrored photo)")(
       "stride", po::value(&options.features.stride)->default_value(options.features.stride),
@@ -109,9 +111,11 @@ int main(int argc, char** argv) {
   }
   std::printf("photos            %d\n", report->photos);
   std::printf("cells             %d\n", report->samples);
-  std::printf("context stage     %s\n",
-              report->context_folds > 0 ? (std::to_string(report->context_folds) + " folds").c_str()
-                                        : "none");
+  const std::string stages = report->context_stages > 0
+                                 ? std::to_string(report->context_stages) + " (" +
+                                       std::to_string(report->context_folds) + " folds)"
+                                 : "none";
+  std::printf("context stages    %s\n", stages.c_str());
   std::printf("temperature       %.2f\n", report->temperature);
   std::printf("vote floor        %.3f\n", report->vote_floor);
   std::printf("smoothing sigma   %.1f cells\n", report->smoothing_sigma_cells);

@@ -362,16 +362,20 @@ std::array<cv::Mat, kForestLabels.size()> ProbabilitiesFromVotes(const std::vect
   return maps;
 }
 
-// The last stage's votes on the whole grid: the first forest's, or with a context forest the
-// second's on the first's context. What Segment serves and what the training calibration is
+// The last stage's votes on the whole grid: the first forest's, then each context forest's on
+// the context of the stage before. What Segment serves and what the training calibration is
 // fitted on, so the two cannot drift apart.
-std::vector<int> ModelVotes(const FlatForest& forest, const FlatForest* context_forest,
+std::vector<int> ModelVotes(const FlatForest& forest,
+                            std::span<const std::shared_ptr<const FlatForest>> context_forests,
                             const PatchFeatures& features) {
   std::vector<int> votes = GridVotes(forest, features.samples);
-  if (context_forest == nullptr) return votes;
-  const cv::Mat stacked = StackContext(features.samples, votes, features.grid_size,
-                                       static_cast<int>(forest.roots.size()));
-  return GridVotes(*context_forest, stacked);
+  int trees = static_cast<int>(forest.roots.size());
+  for (const std::shared_ptr<const FlatForest>& context_forest : context_forests) {
+    const cv::Mat stacked = StackContext(features.samples, votes, features.grid_size, trees);
+    votes = GridVotes(*context_forest, stacked);
+    trees = static_cast<int>(context_forest->roots.size());
+  }
+  return votes;
 }
 
 // The ml module's trees flattened into arrays: compact on disk, and a tight loop at run time
@@ -426,6 +430,9 @@ cv::Mat AsMat(const std::vector<T>& v) {
   return cv::Mat(v, /*copyData=*/true);
 }
 
+// The arrays of the i-th context forest (0-based) are stored as context<i+1>_roots, ...
+std::string ContextPrefix(size_t i) { return "context" + std::to_string(i + 1) + "_"; }
+
 struct Calibration {
   double temperature = 1.0;
   double vote_floor = 0.0;
@@ -441,7 +448,7 @@ void WriteForest(cv::FileStorage& fs, const std::string& prefix, const FlatFores
 }
 
 Status WriteModel(const std::string& path, const FlatForest& forest,
-                  const FlatForest* context_forest, const PatchFeatureOptions& features,
+                  std::span<const FlatForest> context_forests, const PatchFeatureOptions& features,
                   const Calibration& calibration, const PatchTrainingReport& report,
                   uint64_t seed) {
   // Written next to the target and renamed so a crash never leaves half a model in place.
@@ -465,12 +472,14 @@ Status WriteModel(const std::string& path, const FlatForest& forest,
     fs << "train_samples" << report.samples;
     fs << "seed" << std::to_string(seed);
     WriteForest(fs, "", forest);
-    fs << "context_stage" << (context_forest != nullptr ? 1 : 0);
-    if (context_forest != nullptr) {
+    fs << "context_stages" << static_cast<int>(context_forests.size());
+    if (!context_forests.empty()) {
       fs << "context_feature_version" << kContextFeatureVersion;
       fs << "context_feature_count" << kContextFeatureCount;
       fs << "context_folds" << report.context_folds;
-      WriteForest(fs, "context_", *context_forest);
+      for (size_t i = 0; i < context_forests.size(); ++i) {
+        WriteForest(fs, ContextPrefix(i), context_forests[i]);
+      }
     }
     fs.release();
   } catch (const cv::Exception& e) {
@@ -531,7 +540,10 @@ std::string ReadForest(const cv::FileStorage& fs, const std::string& prefix, int
 struct TrainingGrid {
   int photo = 0;
   PatchFeatures features;
-  cv::Mat stacked;           // the second stage samples (StackContext), out of fold
+  // Per stage, what its forest sees: [0] the features, [s] the features stacked with the
+  // out-of-fold context of stage s - 1 (StackContext). Earlier stages are released once the
+  // next one is built.
+  std::vector<cv::Mat> stage_samples;
   cv::Mat outputs;           // CV_8U forest output per cell, 255 = unlabelled
   std::vector<int> sampled;  // labelled cells, at most cells_per_photo
 };
@@ -568,8 +580,9 @@ bool PatchTrainingOptions::IsValid(std::string* error) const {
   if (!(calibration_fraction > 0.0 && calibration_fraction < 0.9)) {
     return fail("calibration_fraction must be in (0, 0.9)");
   }
-  if (context_folds < 0 || context_folds == 1 || context_folds > 20) {
-    return fail("context_folds must be 0 (no context stage) or in [2, 20]");
+  if (context_stages < 0 || context_stages > 4) return fail("context_stages must be in [0, 4]");
+  if (context_stages > 0 && (context_folds < 2 || context_folds > 20)) {
+    return fail("context_folds must be in [2, 20]");
   }
   return true;
 }
@@ -614,7 +627,7 @@ StatusOr<PatchTrainingReport> TrainPatchClassifier(
   std::string error;
   if (!options.IsValid(&error)) return InvalidArgumentError(error);
   if (stems.size() < 2) return InvalidArgumentError("training needs at least two photos");
-  if (options.context_folds > 0 && stems.size() < static_cast<size_t>(options.context_folds)) {
+  if (options.context_stages > 0 && stems.size() < static_cast<size_t>(options.context_folds)) {
     return InvalidArgumentError("the context stage needs at least one photo per fold");
   }
   const auto start = std::chrono::steady_clock::now();
@@ -638,8 +651,9 @@ StatusOr<PatchTrainingReport> TrainPatchClassifier(
   std::vector<int> fold(stems.size(), 0);
   for (size_t i = 0; i < stems.size(); ++i) {
     if (i < held) is_held[photo_order[i]] = true;
-    if (options.context_folds > 0)
+    if (options.context_stages > 0) {
       fold[photo_order[i]] = static_cast<int>(i) % options.context_folds;
+    }
   }
 
   std::vector<TrainingGrid> grids;
@@ -684,19 +698,16 @@ StatusOr<PatchTrainingReport> TrainPatchClassifier(
         }
       }
       g.features = std::move(*features);
+      g.stage_samples = {g.features.samples};
       grids.push_back(std::move(g));
     }
     report_progress("features", static_cast<double>(i + 1) / stems.size());
   }
 
-  // The samples a stage sees: the features, or for the context stage the stacked ones.
-  auto samples_of = [](const TrainingGrid& g, bool context) -> const cv::Mat& {
-    return context ? g.stacked : g.features.samples;
-  };
   // Grows a forest of one stage on the sampled cells of the grids `use` accepts.
-  auto grow = [&](const std::function<bool(const TrainingGrid&)>& use, bool context,
+  auto grow = [&](const std::function<bool(const TrainingGrid&)>& use, int stage,
                   const char* phase) -> StatusOr<FlatForest> {
-    const int cols = context ? kStackedFeatureCount : kFeatureCount;
+    const int cols = stage > 0 ? kStackedFeatureCount : kFeatureCount;
     int rows = 0;
     for (const TrainingGrid& g : grids) {
       if (use(g)) rows += static_cast<int>(g.sampled.size());
@@ -708,7 +719,7 @@ StatusOr<PatchTrainingReport> TrainPatchClassifier(
     for (const TrainingGrid& g : grids) {
       if (!use(g)) continue;
       for (int cell : g.sampled) {
-        samples_of(g, context).row(cell).copyTo(samples.row(r));
+        g.stage_samples[stage].row(cell).copyTo(samples.row(r));
         responses.at<int>(r) = kForestLabels[g.outputs.at<uint8_t>(
             cell / g.features.grid_size.width, cell % g.features.grid_size.width)];
         ++r;
@@ -751,9 +762,9 @@ StatusOr<PatchTrainingReport> TrainPatchClassifier(
 
   // The calibration of the last stage: a forest grown without the held-out photos, scored on
   // all their cells (the originals, not their mirror images).
-  auto calibrate = [&](bool context, PatchTrainingReport* report) -> StatusOr<Calibration> {
+  auto calibrate = [&](int stage, PatchTrainingReport* report) -> StatusOr<Calibration> {
     StatusOr<FlatForest> forest = grow([&](const TrainingGrid& g) { return !is_held[g.photo]; },
-                                       context, "forest (calibration)");
+                                       stage, "forest (calibration)");
     if (!forest.ok()) return forest.status();
     const int trees = static_cast<int>(forest->roots.size());
     // Votes do not depend on the calibration: count them once per held-out photo.
@@ -762,7 +773,7 @@ StatusOr<PatchTrainingReport> TrainPatchClassifier(
     for (size_t i = 0; i < grids.size(); i += 2) {  // grids alternate original, mirror
       if (!is_held[grids[i].photo]) continue;
       held_grids.push_back(&grids[i]);
-      held_votes.push_back(GridVotes(*forest, samples_of(grids[i], context)));
+      held_votes.push_back(GridVotes(*forest, grids[i].stage_samples[stage]));
     }
     auto nll = [&](double t, double floor, double sigma) {
       double total = 0.0;
@@ -811,49 +822,46 @@ StatusOr<PatchTrainingReport> TrainPatchClassifier(
   PatchTrainingReport report;
   report.photos = static_cast<int>(stems.size());
   for (const TrainingGrid& g : grids) report.samples += static_cast<int>(g.sampled.size());
-  report.context_folds = options.context_folds;
+  report.context_stages = options.context_stages;
+  report.context_folds = options.context_stages > 0 ? options.context_folds : 0;
   const auto all = [](const TrainingGrid&) { return true; };
   try {
-    if (options.context_folds == 0) {
-      StatusOr<Calibration> calibration = calibrate(false, &report);
-      if (!calibration.ok()) return calibration.status();
-      StatusOr<FlatForest> forest = grow(all, false, "forest (final)");
+    // Every stage but the last feeds the next: its out-of-fold votes (each photo's from a
+    // forest grown without its fold) become the next stage's context, and its served forest
+    // grows on every photo.
+    std::vector<FlatForest> forests;
+    for (int stage = 0; stage < options.context_stages; ++stage) {
+      for (int k = 0; k < options.context_folds; ++k) {
+        StatusOr<FlatForest> fold_forest =
+            grow([&](const TrainingGrid& g) { return fold[g.photo] != k; }, stage,
+                 "forest (context fold)");
+        if (!fold_forest.ok()) return fold_forest.status();
+        const int trees = static_cast<int>(fold_forest->roots.size());
+        for (TrainingGrid& g : grids) {
+          if (fold[g.photo] != k) continue;
+          g.stage_samples.push_back(StackContext(g.features.samples,
+                                                 GridVotes(*fold_forest, g.stage_samples[stage]),
+                                                 g.features.grid_size, trees));
+        }
+        report_progress("context folds", static_cast<double>(k + 1) / options.context_folds);
+      }
+      StatusOr<FlatForest> forest = grow(all, stage, "forest (stage)");
       if (!forest.ok()) return forest.status();
-      report.seconds =
-          std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-      if (Status s = WriteModel(out_path, *forest, nullptr, options.features, *calibration, report,
-                                options.seed);
-          !s.ok()) {
-        return s;
+      forests.push_back(std::move(*forest));
+      if (stage > 0) {
+        for (TrainingGrid& g : grids) g.stage_samples[stage].release();
       }
-      return report;
     }
-    // Out-of-fold context: each grid's second-stage samples come from a first forest that
-    // never saw its photo.
-    for (int k = 0; k < options.context_folds; ++k) {
-      StatusOr<FlatForest> fold_forest =
-          grow([&](const TrainingGrid& g) { return fold[g.photo] != k; }, false,
-               "forest (context fold)");
-      if (!fold_forest.ok()) return fold_forest.status();
-      const int trees = static_cast<int>(fold_forest->roots.size());
-      for (TrainingGrid& g : grids) {
-        if (fold[g.photo] != k) continue;
-        g.stacked = StackContext(g.features.samples, GridVotes(*fold_forest, g.features.samples),
-                                 g.features.grid_size, trees);
-      }
-      report_progress("context folds", static_cast<double>(k + 1) / options.context_folds);
-    }
-    // The served first forest grows on every photo.
-    StatusOr<FlatForest> forest = grow(all, false, "forest (first stage)");
-    if (!forest.ok()) return forest.status();
-    StatusOr<Calibration> calibration = calibrate(true, &report);
+    const int last = options.context_stages;
+    StatusOr<Calibration> calibration = calibrate(last, &report);
     if (!calibration.ok()) return calibration.status();
-    StatusOr<FlatForest> context_forest = grow(all, true, "forest (context stage)");
-    if (!context_forest.ok()) return context_forest.status();
+    StatusOr<FlatForest> forest = grow(all, last, "forest (final)");
+    if (!forest.ok()) return forest.status();
+    forests.push_back(std::move(*forest));
     report.seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    if (Status s = WriteModel(out_path, *forest, &*context_forest, options.features, *calibration,
-                              report, options.seed);
+    if (Status s = WriteModel(out_path, forests[0], std::span(forests).subspan(1), options.features,
+                              *calibration, report, options.seed);
         !s.ok()) {
       return s;
     }
@@ -920,24 +928,28 @@ StatusOr<std::unique_ptr<PatchClassifierSegmenter>> PatchClassifierSegmenter::Cr
     if (std::string why = ReadForest(fs, "", kFeatureCount, forest.get()); !why.empty()) {
       return fail(why);
     }
-    int context_stage = 0;
-    if (version >= 2) fs["context_stage"] >> context_stage;
-    if (context_stage != 0) {
+    int context_stages = 0;
+    if (version >= 2) fs["context_stages"] >> context_stages;
+    if (context_stages < 0 || context_stages > 4) return fail("context_stages out of range");
+    if (context_stages > 0) {
       int context_version = 0, context_count = 0;
       fs["context_feature_version"] >> context_version;
       fs["context_feature_count"] >> context_count;
       if (context_version != kContextFeatureVersion || context_count != kContextFeatureCount) {
-        return fail("context stage trained on layout v" + std::to_string(context_version) + " (" +
+        return fail("context stages trained on layout v" + std::to_string(context_version) + " (" +
                     std::to_string(context_count) + " features), this build computes v" +
                     std::to_string(kContextFeatureVersion) + " (" +
                     std::to_string(kContextFeatureCount) + "); retrain");
       }
+    }
+    for (int i = 0; i < context_stages; ++i) {
       auto context_forest = std::make_shared<FlatForest>();
-      if (std::string why = ReadForest(fs, "context_", kStackedFeatureCount, context_forest.get());
+      if (std::string why =
+              ReadForest(fs, ContextPrefix(i), kStackedFeatureCount, context_forest.get());
           !why.empty()) {
         return fail(why);
       }
-      segmenter->context_forest_ = std::move(context_forest);
+      segmenter->context_forests_.push_back(std::move(context_forest));
     }
   } catch (const cv::Exception& e) {
     // Truncated or garbled gzip/YAML surfaces as a parse exception.
@@ -1003,8 +1015,8 @@ StatusOr<SegmentationResult> PatchClassifierSegmenter::Segment(const cv::Mat& bg
     SegmentationResult result;
     result.input_size = bgr.size();
     result.working_size = features.grid_size;
-    const FlatForest& last = context_forest_ != nullptr ? *context_forest_ : *forest_;
-    auto maps = ProbabilitiesFromVotes(ModelVotes(*forest_, context_forest_.get(), features),
+    const FlatForest& last = context_forests_.empty() ? *forest_ : *context_forests_.back();
+    auto maps = ProbabilitiesFromVotes(ModelVotes(*forest_, context_forests_, features),
                                        features.grid_size, static_cast<int>(last.roots.size()),
                                        temperature_, vote_floor_, smoothing_sigma_cells_);
     const int factor = options_.edge_refinement_factor;

@@ -77,11 +77,14 @@ struct PatchTrainingOptions {
   // Fraction of the training photos held out to fit the probability calibration; the final
   // forest is then grown on all photos.
   double calibration_fraction = 0.2;
-  // Folds for the auto-context stage; 0 trains the first forest only. The second forest must
-  // learn from first-stage votes as they look on photos the first forest never saw (on its own
-  // training photos they are overconfident), so each photo's context comes from a first forest
-  // grown without its fold (the photo and its mirror image share a fold). Costs about
-  // `context_folds` more forests of training time; serving costs one more forest pass.
+  // Auto-context stages after the first forest (0: the first forest only). Each stage's forest
+  // sees the features plus the previous stage's votes around the cell; serving costs one forest
+  // pass per stage.
+  int context_stages = 1;
+  // A context stage must learn from the previous stage's votes as they look on photos that
+  // stage never saw (on its own training photos they are overconfident), so each photo's
+  // context comes from a forest grown without its fold (a photo and its mirror image share a
+  // fold). Costs `context_folds` more forests of training time per stage.
   int context_folds = 4;
 
   bool IsValid(std::string* error) const;
@@ -90,7 +93,8 @@ struct PatchTrainingOptions {
 struct PatchTrainingReport {
   int photos = 0;
   int samples = 0;
-  int context_folds = 0;  // 0: single-stage model
+  int context_stages = 0;  // 0: single-stage model
+  int context_folds = 0;
   double temperature = 1.0;
   double vote_floor = 0.0;
   double smoothing_sigma_cells = 0.0;
@@ -156,7 +160,7 @@ class PatchClassifierSegmenter final : public Segmenter {
   std::string name() const override { return "patch"; }
 
   const PatchFeatureOptions& feature_options() const { return features_; }
-  bool has_context_stage() const { return context_forest_ != nullptr; }
+  int context_stages() const { return static_cast<int>(context_forests_.size()); }
   double temperature() const { return temperature_; }
   double smoothing_sigma_cells() const { return smoothing_sigma_cells_; }
 
@@ -169,10 +173,10 @@ class PatchClassifierSegmenter final : public Segmenter {
   // The calibration of the last stage's votes.
   double vote_floor_ = 0.0;
   double smoothing_sigma_cells_ = 0.0;
-  // Immutable after Create, so concurrent Segment calls only read them. context_forest_ is
-  // null for a single-stage model.
+  // Immutable after Create, so concurrent Segment calls only read them. context_forests_ is
+  // empty for a single-stage model.
   std::shared_ptr<const internal::FlatForest> forest_;
-  std::shared_ptr<const internal::FlatForest> context_forest_;
+  std::vector<std::shared_ptr<const internal::FlatForest>> context_forests_;
 };
 
 // The model shipped with the repository: <source dir>/models/patch_segmenter.yml.gz.

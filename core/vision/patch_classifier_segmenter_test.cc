@@ -204,30 +204,35 @@ TEST(PatchClassifierSegmenterTest, ContextStageLoadsAndIsChecked) {
   // Context feature 0 of the stacked row follows the features: the cell's own vote fraction of
   // output 0 ("other"), which the tiny first forest never votes for, so every cell is façade.
   const int stacked_first = PatchFeatureCount();
-  const std::string context_header =
-      "context_stage: 1\ncontext_feature_version: 1\ncontext_feature_count: 60\n"
-      "context_folds: 2\n";
+  auto context_header = [](int stages) {
+    return "context_stages: " + std::to_string(stages) +
+           "\ncontext_feature_version: 1\ncontext_feature_count: 60\ncontext_folds: 2\n";
+  };
   struct Case {
     std::string name;
     std::string content;
     bool loads;
-    bool context;
+    int stages;
   };
+  const std::string stage1 = TinyForestYaml("context1_", stacked_first);
   const std::vector<Case> cases = {
-      {"v1.yml", TinyModelYaml(1, ""), true, false},
-      {"v2_single.yml", TinyModelYaml(2, "context_stage: 0\n"), true, false},
-      {"v2_context.yml",
-       TinyModelYaml(2, context_header + TinyForestYaml("context_", stacked_first)), true, true},
+      {"v1.yml", TinyModelYaml(1, ""), true, 0},
+      {"v2_single.yml", TinyModelYaml(2, "context_stages: 0\n"), true, 0},
+      {"v2_context.yml", TinyModelYaml(2, context_header(1) + stage1), true, 1},
+      {"v2_two_stages.yml",
+       TinyModelYaml(2, context_header(2) + stage1 + TinyForestYaml("context2_", stacked_first)),
+       true, 2},
       {"v2_layout.yml",
        TinyModelYaml(2,
-                     "context_stage: 1\ncontext_feature_version: 1\ncontext_feature_count: "
+                     "context_stages: 1\ncontext_feature_version: 1\ncontext_feature_count: "
                      "59\n" +
-                         TinyForestYaml("context_", stacked_first)),
-       false, false},
+                         stage1),
+       false, 0},
       {"v2_out_of_range.yml",
-       TinyModelYaml(2, context_header + TinyForestYaml("context_", stacked_first + 60)), false,
-       false},
-      {"v2_no_context_forest.yml", TinyModelYaml(2, context_header), false, false},
+       TinyModelYaml(2, context_header(1) + TinyForestYaml("context1_", stacked_first + 60)), false,
+       0},
+      {"v2_missing_stage.yml", TinyModelYaml(2, context_header(2) + stage1), false, 0},
+      {"v2_no_context_forest.yml", TinyModelYaml(2, context_header(1)), false, 0},
   };
   const cv::Mat photo(96, 128, CV_8UC3, cv::Scalar(200, 120, 40));
   for (const Case& c : cases) {
@@ -249,12 +254,12 @@ TEST(PatchClassifierSegmenterTest, ContextStageLoadsAndIsChecked) {
       continue;
     }
     ASSERT_TRUE(segmenter.ok()) << c.name << ": " << segmenter.status().ToString();
-    EXPECT_EQ((*segmenter)->has_context_stage(), c.context) << c.name;
+    EXPECT_EQ((*segmenter)->context_stages(), c.stages) << c.name;
     auto seg = (*segmenter)->Segment(photo);
     ASSERT_TRUE(seg.ok()) << c.name;
     // The first forest alone calls this photo sky or façade by its L mean (feature 0); the
     // context forest always says façade.
-    if (c.context) {
+    if (c.stages > 0) {
       const cv::Mat facade = seg->ProbabilityAt(SegClass::kFacade, photo.size());
       EXPECT_GT(cv::mean(facade)[0], 0.9) << c.name;
     }

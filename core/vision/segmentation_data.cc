@@ -121,7 +121,8 @@ StatusOr<std::vector<std::string>> ListLabelledScenes(const std::string& dir) {
     }
   }
   if (ec) return NotFoundError("cannot list " + dir + ": " + ec.message());
-  if (stems.empty()) return InvalidArgumentError("no labelled scene (NAME.json + NAME_label.png) in " + dir);
+  if (stems.empty())
+    return InvalidArgumentError("no labelled scene (NAME.json + NAME_label.png) in " + dir);
   std::sort(stems.begin(), stems.end());
   return stems;
 }

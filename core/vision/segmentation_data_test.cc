@@ -77,8 +77,8 @@ TEST(SegmentationDataTest, BadScenesAreClearErrors) {
 class PatchTrainingTest : public ::testing::TestWithParam<int> {};
 
 TEST_P(PatchTrainingTest, TrainsOnScenes) {
-  const int folds = GetParam();
-  TempDir dir("seg_train_scenes_" + std::to_string(folds));
+  const int stages = GetParam();
+  TempDir dir("seg_train_scenes_" + std::to_string(stages));
   std::vector<LabelledPhotoRef> photos;
   for (int i = 0; i < 6; ++i) {
     const std::string stem = "scene_" + std::to_string(i);
@@ -90,18 +90,19 @@ TEST_P(PatchTrainingTest, TrainsOnScenes) {
   options.max_depth = 6;
   options.cells_per_photo = 120;
   options.features.working_long_side = 128;
-  options.context_folds = folds;
+  options.context_stages = stages;
+  options.context_folds = 3;
   const std::string model = dir.Path("model.yml.gz");
   StatusOr<PatchTrainingReport> report = TrainPatchClassifier(photos, options, model, nullptr);
   ASSERT_TRUE(report.ok()) << report.status().ToString();
   EXPECT_EQ(report->photos, 6);
-  EXPECT_EQ(report->context_folds, folds);
+  EXPECT_EQ(report->context_stages, stages);
 
   PatchClassifierOptions serve;
   serve.model_path = model;
   auto segmenter = PatchClassifierSegmenter::Create(serve);
   ASSERT_TRUE(segmenter.ok()) << segmenter.status().ToString();
-  EXPECT_EQ((*segmenter)->has_context_stage(), folds > 0);
+  EXPECT_EQ((*segmenter)->context_stages(), stages);
   StatusOr<LabelledPhoto> probe = ReadScenePhoto(dir.Path(""), "scene_2");  // horizon at row 40
   ASSERT_TRUE(probe.ok());
   auto seg = (*segmenter)->Segment(probe->bgr);
@@ -112,22 +113,25 @@ TEST_P(PatchTrainingTest, TrainsOnScenes) {
   EXPECT_GT(facade.at<float>(80, 64), 0.5f);
 }
 
-INSTANTIATE_TEST_SUITE_P(ContextFolds, PatchTrainingTest, ::testing::Values(0, 3),
+INSTANTIATE_TEST_SUITE_P(ContextStages, PatchTrainingTest, ::testing::Values(0, 1, 2),
                          [](const ::testing::TestParamInfo<int>& param_info) {
                            return param_info.param == 0
                                       ? std::string("SingleStage")
-                                      : "Context" + std::to_string(param_info.param) + "Folds";
+                                      : std::to_string(param_info.param) + "ContextStages";
                          });
 
-TEST(PatchTrainingOptionsTest, ContextFoldsAreChecked) {
+TEST(PatchTrainingOptionsTest, ContextStagesAndFoldsAreChecked) {
   PatchTrainingOptions options;
   std::string error;
   EXPECT_TRUE(options.IsValid(&error)) << error;
   options.context_folds = 1;  // one fold would grow its context forest on nothing
   EXPECT_FALSE(options.IsValid(&error));
   EXPECT_NE(error.find("context_folds"), std::string::npos);
-  options.context_folds = -2;
+  options.context_stages = 0;  // folds do not matter without a context stage
+  EXPECT_TRUE(options.IsValid(&error)) << error;
+  options.context_stages = -1;
   EXPECT_FALSE(options.IsValid(&error));
+  EXPECT_NE(error.find("context_stages"), std::string::npos);
 }
 
 }  // namespace
