@@ -6,8 +6,9 @@
 //   citypose-eval-seg [--data DIR] [--model FILE] [--enet-model FILE] [--backends patch,enet]
 //                     [--limit N] [--enet-limit N] [--timing-runs N] [--per-photo CSV]
 //
-// --per-photo writes one row per photo and backend (IoU of façade, sky, vegetation, ground and
-// pixel accuracy, windows merged into façade), to find the photos a change helps or breaks.
+// --per-photo writes one row per photo and backend (IoU of façade, sky, vegetation, ground,
+// pixel accuracy, windows merged into façade, and the false and missed sky shares), to find the
+// photos a change helps or breaks.
 
 #include <algorithm>
 #include <array>
@@ -123,6 +124,8 @@ int main(int argc, char** argv) {
   double smoothing = PatchClassifierOptions{}.smoothing_sigma_cells;
   int refine = PatchClassifierOptions{}.edge_refinement_factor;
   double refine_eps = PatchClassifierOptions{}.edge_refinement_eps;
+  double sky_power = PatchClassifierOptions{}.sky_colour_power;
+  double vegetation_power = PatchClassifierOptions{}.vegetation_colour_power;
   po::options_description desc("citypose-eval-seg: segmenters on the LabelMeFacade val split");
   desc.add_options()("help,h", "this help")("data", po::value(&data_dir),
                                             "LabelMeFacade directory")("model", po::value(&model),
@@ -135,10 +138,13 @@ int main(int argc, char** argv) {
       "smoothing", po::value(&smoothing), "patch segmenter smoothing sigma (cells; <0: model's)")(
       "refine", po::value(&refine), "patch segmenter edge refinement factor (0 = off)")(
       "refine-eps", po::value(&refine_eps), "patch segmenter guided filter eps")(
+      "sky-power", po::value(&sky_power), "patch segmenter sky colour step power (0 = off)")(
+      "vegetation-power", po::value(&vegetation_power),
+      "patch segmenter vegetation colour step power (0 = off)")(
       "timing-runs", po::value(&timing_runs), "timed runs per backend at 1024x768")(
       "per-photo", po::value(&per_photo_path),
       "also write per-photo IoUs to this CSV (photo, backend, facade, sky, vegetation, ground, "
-      "acc)")(
+      "acc, and the shares of its pixels falsely called sky and of sky missed)")(
       "scenes", po::value(&scenes_dir),
       "score on the labelled scenes of this citypose-synth directory instead of LabelMeFacade val "
       "(the classifier on the renderer's domain)");
@@ -180,6 +186,8 @@ int main(int argc, char** argv) {
       options.smoothing_sigma_cells = smoothing;
       options.edge_refinement_factor = refine;
       options.edge_refinement_eps = refine_eps;
+      options.sky_colour_power = sky_power;
+      options.vegetation_colour_power = vegetation_power;
       auto s = PatchClassifierSegmenter::Create(options);
       if (!s.ok()) {
         std::cerr << "citypose-eval-seg: " << s.status().ToString() << "\n";
@@ -211,7 +219,7 @@ int main(int argc, char** argv) {
       std::cerr << "citypose-eval-seg: cannot write " << per_photo_path << "\n";
       return 1;
     }
-    per_photo << "photo,backend,facade,sky,vegetation,ground,acc\n";
+    per_photo << "photo,backend,facade,sky,vegetation,ground,acc,false_sky,missed_sky\n";
   }
   std::vector<Evaluation> evals(segmenters.size());
   cv::Mat timing_photo;
@@ -238,7 +246,18 @@ int main(int argc, char** argv) {
              {SegClass::kFacade, SegClass::kSky, SegClass::kVegetation, SegClass::kGround}) {
           per_photo << ',' << c.MergedIoU(static_cast<int>(k));
         }
-        per_photo << ',' << c.MergedPixelAccuracy() << '\n';
+        // Shares of the photo's pixels called sky but not sky, and sky but called otherwise:
+        // sky errors are whole regions, so the photos that hold them matter.
+        const int sky = static_cast<int>(SegClass::kSky);
+        int64_t false_sky = 0, missed_sky = 0;
+        for (int t = 0; t < kNumSegLabelIds; ++t) {
+          if (t == sky) continue;
+          false_sky += c.count(t, sky);
+          missed_sky += c.count(sky, t);
+        }
+        const double n = static_cast<double>(std::max<int64_t>(1, c.total()));
+        per_photo << ',' << c.MergedPixelAccuracy() << ',' << false_sky / n << ',' << missed_sky / n
+                  << '\n';
       }
       ++evals[s].photos;
     }

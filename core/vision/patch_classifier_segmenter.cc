@@ -288,7 +288,12 @@ constexpr std::array<Box, 10> kContextBoxes = {{
     {-kToEdge, -kToEdge, kToEdge, kToEdge},  // the whole photo
 }};
 constexpr int kContextFeatureVersion = 1;
-constexpr int kContextFeatureCount = static_cast<int>(kContextBoxes.size()) * kOutputs;
+// Per-photo colour models: the cell's colour relative to this photo's confident sky, wall,
+// vegetation and ground (outputs 2, 1, 3, 4). The same pale blue is sky in one photo and a
+// painted wall under a deeper sky in another; only the photo's own classes tell them apart.
+constexpr std::array<int, 4> kColourModelOutputs = {2, 1, 3, 4};
+constexpr int kContextFeatureCount = static_cast<int>(kContextBoxes.size()) * kOutputs +
+                                     3 * static_cast<int>(kColourModelOutputs.size());
 constexpr int kStackedFeatureCount = kFeatureCount + kContextFeatureCount;
 
 // The second stage's samples: each cell's features followed by the first stage's vote
@@ -306,6 +311,22 @@ cv::Mat StackContext(const cv::Mat& samples, const std::vector<int>& votes, cv::
           static_cast<double>(votes[static_cast<size_t>(cell) * kOutputs + k]) / trees;
     }
     cv::integral(fraction, integral[k], CV_64F);
+  }
+  // Vote-weighted mean L, u, v of each modelled class (weights f^2: confident cells count);
+  // the cell's own box comes first in the features.
+  std::array<std::array<double, 3>, kColourModelOutputs.size()> class_colour{};
+  std::array<double, kColourModelOutputs.size()> class_weight{};
+  for (int cell = 0; cell < cells; ++cell) {
+    const float* f = samples.ptr<float>(cell);
+    for (size_t m = 0; m < kColourModelOutputs.size(); ++m) {
+      const double fraction =
+          static_cast<double>(
+              votes[static_cast<size_t>(cell) * kOutputs + kColourModelOutputs[m]]) /
+          trees;
+      const double w = fraction * fraction;
+      class_weight[m] += w;
+      for (int c = 0; c < 3; ++c) class_colour[m][c] += w * f[kL + c];
+    }
   }
   const float scale = static_cast<float>(std::max(grid.width, grid.height)) / 64.0f;
   auto edge = [scale](float centre, float offset, int limit) {
@@ -330,6 +351,15 @@ cv::Mat StackContext(const cv::Mat& samples, const std::vector<int>& votes, cv::
           *f++ = static_cast<float>((ii.at<double>(y1, x1) - ii.at<double>(y0, x1) -
                                      ii.at<double>(y1, x0) + ii.at<double>(y0, x0)) *
                                     inv_area);
+        }
+      }
+      const float* own = samples.ptr<float>(gy * grid.width + gx);
+      for (size_t m = 0; m < kColourModelOutputs.size(); ++m) {
+        // Fewer than one confident cell's worth: no model ("far from everything").
+        const bool modelled = class_weight[m] >= 1.0;
+        for (int c = 0; c < 3; ++c) {
+          *f++ = modelled ? static_cast<float>(own[kL + c] - class_colour[m][c] / class_weight[m])
+                          : 1e4f;
         }
       }
     }

@@ -206,7 +206,7 @@ TEST(PatchClassifierSegmenterTest, ContextStageLoadsAndIsChecked) {
   const int stacked_first = PatchFeatureCount();
   auto context_header = [](int stages) {
     return "context_stages: " + std::to_string(stages) +
-           "\ncontext_feature_version: 1\ncontext_feature_count: 60\ncontext_folds: 2\n";
+           "\ncontext_feature_version: 1\ncontext_feature_count: 72\ncontext_folds: 2\n";
   };
   struct Case {
     std::string name;
@@ -229,7 +229,7 @@ TEST(PatchClassifierSegmenterTest, ContextStageLoadsAndIsChecked) {
                          stage1),
        false, 0},
       {"v2_out_of_range.yml",
-       TinyModelYaml(2, context_header(1) + TinyForestYaml("context1_", stacked_first + 60)), false,
+       TinyModelYaml(2, context_header(1) + TinyForestYaml("context1_", stacked_first + 72)), false,
        0},
       {"v2_missing_stage.yml", TinyModelYaml(2, context_header(2) + stage1), false, 0},
       {"v2_no_context_forest.yml", TinyModelYaml(2, context_header(1)), false, 0},
