@@ -35,7 +35,7 @@ namespace {
 using internal::FlatForest;
 
 constexpr const char* kModelFormat = "citypose-patch-segmenter";
-// 2 added the optional context stage; version 1 files (single stage) still load.
+// 2 added the optional context stages; version 1 files (single stage) still load.
 constexpr int kModelVersion = 2;
 
 // Channels summed by integral images.
@@ -296,8 +296,8 @@ constexpr int kContextFeatureCount = static_cast<int>(kContextBoxes.size()) * kO
                                      3 * static_cast<int>(kColourModelOutputs.size());
 constexpr int kStackedFeatureCount = kFeatureCount + kContextFeatureCount;
 
-// The second stage's samples: each cell's features followed by the first stage's vote
-// fractions averaged over kContextBoxes.
+// A context stage's samples: each cell's features, then the previous stage's vote fractions
+// averaged over kContextBoxes, then the cell's colour minus each kColourModelOutputs class's.
 cv::Mat StackContext(const cv::Mat& samples, const std::vector<int>& votes, cv::Size grid,
                      int trees) {
   const int cells = grid.area();

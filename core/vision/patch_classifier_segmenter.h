@@ -14,12 +14,13 @@
 // The forest has six outputs: other, façade wall, sky, vegetation, ground, window. Façade in the
 // result is wall + window. LabelMeFacade has no roof class, so p(roof) is zero with this model.
 //
-// Optionally a second, auto-context stage (Tu and Bai, "Auto-context and its application to
-// high-level vision tasks and 3D brain image segmentation", PAMI 2010): a second forest sees
-// the same features plus the first forest's vote fractions averaged over boxes around the cell
-// (the cell, 5x5 and 15x15 cells, the column above and below, the row left and right, far above,
-// far below, the whole photo). A patch alone cannot tell a glass façade from the sky it mirrors;
-// the class layout around it can ("sky" with façade on both sides and ground under it).
+// Then auto-context stages (Tu and Bai, "Auto-context and its application to high-level vision
+// tasks and 3D brain image segmentation", PAMI 2010): another forest sees the same features plus
+// the previous forest's vote fractions averaged over boxes around the cell (the cell, 5x5 and
+// 15x15 cells, the column above and below, the row left and right, just above, just below, the
+// whole photo) and the cell's colour relative to the photo's own sky, wall, vegetation and
+// ground. A patch alone cannot tell a glass façade from the sky it mirrors, or a pale blue wall
+// from a grey sky; the class layout and colours of the rest of the photo can.
 
 #include <array>
 #include <functional>
