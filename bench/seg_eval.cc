@@ -143,7 +143,8 @@ int main(int argc, char** argv) {
       "patch segmenter vegetation colour step power (0 = off)")(
       "timing-runs", po::value(&timing_runs), "timed runs per backend at 1024x768")(
       "per-photo", po::value(&per_photo_path),
-      "also write per-photo IoUs to this CSV (photo, backend, facade, sky, vegetation, ground, "
+      "also write per-photo IoUs to this CSV (photo, backend, pixels, facade, sky, vegetation, "
+      "ground, "
       "acc, and the shares of its pixels falsely called sky and of sky missed)")(
       "scenes", po::value(&scenes_dir),
       "score on the labelled scenes of this citypose-synth directory instead of LabelMeFacade val "
@@ -219,7 +220,7 @@ int main(int argc, char** argv) {
       std::cerr << "citypose-eval-seg: cannot write " << per_photo_path << "\n";
       return 1;
     }
-    per_photo << "photo,backend,facade,sky,vegetation,ground,acc,false_sky,missed_sky\n";
+    per_photo << "photo,backend,pixels,facade,sky,vegetation,ground,acc,false_sky,missed_sky\n";
   }
   std::vector<Evaluation> evals(segmenters.size());
   cv::Mat timing_photo;
@@ -241,7 +242,7 @@ int main(int argc, char** argv) {
       }
       const SegmentationConfusion c = Score(*result, photo->labels, &evals[s]);
       if (per_photo.is_open()) {
-        per_photo << (*stems)[i] << ',' << segmenters[s]->name();
+        per_photo << (*stems)[i] << ',' << segmenters[s]->name() << ',' << c.total();
         for (SegClass k :
              {SegClass::kFacade, SegClass::kSky, SegClass::kVegetation, SegClass::kGround}) {
           per_photo << ',' << c.MergedIoU(static_cast<int>(k));
