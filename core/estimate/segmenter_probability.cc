@@ -56,12 +56,12 @@ FacadeProbabilityProvider MakeSegmenterProbabilityProvider(
 TranslationConfidenceCalibration PatchClassifierConfidenceCalibration() {
   TranslationConfidenceCalibration c;
   // citypose-fit-confidence on 350 renders of maps no evaluation uses (models/README.md). At
-  // 0.5 there: 278 localized, 60 / 75 / 79 % of the answers within 1 / 2 / 4 m, 2.3 % worse
-  // than the sensor. 0.5 picked on validation scenes (Lower East Side and Heidelberg, 100 each:
-  // 57 / 76 / 80 % and 60 / 68 / 76 %, 1 % worse on each; 0.4: 59 / 78 / 82 and 62 / 70 / 78 %,
-  // 2 and 1 % worse; 0.6: 56 / 74 / 78 and 56 / 63 / 68 %, 1 and 0 % worse).
-  c.weights = {0.334, 1.018, 0.072, -0.029, -1.581, -0.557, 0.174};
-  c.min_confidence = 0.5;
+  // 0.6 there: 266 localized, 61 / 74 / 79 % of the answers within 1 / 2 / 4 m, 0.3 % worse
+  // than the sensor. 0.6 picked on validation scenes (Lower East Side and Heidelberg, 100 each:
+  // 54 / 71 / 74 % and 61 / 69 / 74 %, 0 and 1 % worse; 0.5: 55 / 72 / 75 and 62 / 71 / 76 %,
+  // 1 and 2 % worse).
+  c.weights = {-0.354, 1.170, 0.226, -0.624, -1.359, -0.506, 0.365};
+  c.min_confidence = 0.6;
   return c;
 }
 

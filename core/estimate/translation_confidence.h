@@ -48,7 +48,7 @@ struct TranslationConfidenceCalibration {
   // is unsure and the caller keeps the sensor position): the price of a wrong jump, picked per
   // source on validation scenes as the lowest gate with at most 1 % worse than the sensor
   // (label oracle, 0.6: Lower East Side 81 / 86 / 89 % within 1 / 2 / 4 m, Heidelberg
-  // 82 / 88 / 90 %, 1 % worse on each; the patch classifier's is 0.5).
+  // 82 / 88 / 90 %, 1 % worse on each; the patch classifier's is 0.6).
   double min_confidence = 0.6;
   // And the winner must beat the best pose runner_up_separation_m away by this much per column:
   // when another place explains the photo as well, no weight on the other terms makes the

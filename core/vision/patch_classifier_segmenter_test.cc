@@ -268,9 +268,9 @@ TEST(PatchClassifierSegmenterTest, ContextStageLoadsAndIsChecked) {
 
 // Measured with the committed model on val photos 1-5 (citypose-eval-seg --limit 5), minus a
 // margin for other OpenCV builds and JPEG decoders.
-constexpr double kFacadeFloor = 0.68;  // measured 0.747
-// Measured 0.750 (0.631 without the colour steps, which this floor would catch).
-constexpr double kSkyFloor = 0.65;
+constexpr double kFacadeFloor = 0.70;  // measured 0.774
+// Measured 0.775 (0.670 without the colour steps, which this floor would catch).
+constexpr double kSkyFloor = 0.70;
 
 // Façade IoU on the first val photos. The floor is the figure measured with the committed model
 // on these photos (see the README's table) minus a margin for other OpenCV builds.
