@@ -131,6 +131,20 @@ TEST(PatchClassifierSegmenterTest, MissingModelIsAClearError) {
             StatusCode::kInvalidArgument);
 }
 
+// Writes `content` to `path`, loads it as a model with `options` and removes the file.
+StatusOr<std::unique_ptr<PatchClassifierSegmenter>> LoadModelText(const std::string& path,
+                                                                  const std::string& content,
+                                                                  PatchClassifierOptions options) {
+  {
+    std::ofstream out(path, std::ios::binary);
+    out << content;
+  }
+  options.model_path = path;
+  auto segmenter = PatchClassifierSegmenter::Create(options);
+  std::filesystem::remove(path);
+  return segmenter;
+}
+
 TEST(PatchClassifierSegmenterTest, CorruptedModelsAreClearErrors) {
   std::ifstream in(CommittedModel(), std::ios::binary);
   ASSERT_TRUE(in) << "committed model missing: " << CommittedModel();
@@ -159,20 +173,13 @@ TEST(PatchClassifierSegmenterTest, CorruptedModelsAreClearErrors) {
   };
   for (const Case& c : cases) {
     const std::string path = TempPath(c.name);
-    {
-      std::ofstream out(path, std::ios::binary);
-      out << c.content;
-    }
-    PatchClassifierOptions options;
-    options.model_path = path;
-    auto segmenter = PatchClassifierSegmenter::Create(options);
+    auto segmenter = LoadModelText(path, c.content, {});
     EXPECT_FALSE(segmenter.ok()) << c.name;
     if (!segmenter.ok()) {
       EXPECT_EQ(segmenter.status().code(), StatusCode::kDataLoss)
           << c.name << ": " << segmenter.status().ToString();
       EXPECT_NE(segmenter.status().message().find(path), std::string::npos) << c.name;
     }
-    std::filesystem::remove(path);
   }
 }
 
@@ -235,18 +242,12 @@ TEST(PatchClassifierSegmenterTest, ContextStageLoadsAndIsChecked) {
       {"v2_no_context_forest.yml", TinyModelYaml(2, context_header(1)), false, 0},
   };
   const cv::Mat photo(96, 128, CV_8UC3, cv::Scalar(200, 120, 40));
+  PatchClassifierOptions options;
+  options.sky_colour_power = 0.0;
+  options.vegetation_colour_power = 0.0;
   for (const Case& c : cases) {
     const std::string path = TempPath(c.name);
-    {
-      std::ofstream out(path, std::ios::binary);
-      out << c.content;
-    }
-    PatchClassifierOptions options;
-    options.model_path = path;
-    options.sky_colour_power = 0.0;
-    options.vegetation_colour_power = 0.0;
-    auto segmenter = PatchClassifierSegmenter::Create(options);
-    std::filesystem::remove(path);
+    auto segmenter = LoadModelText(path, c.content, options);
     if (!c.loads) {
       ASSERT_FALSE(segmenter.ok()) << c.name;
       EXPECT_EQ(segmenter.status().code(), StatusCode::kDataLoss) << c.name;
