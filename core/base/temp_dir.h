@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
@@ -17,9 +18,12 @@ class TempDir {
  public:
   explicit TempDir(const std::string& prefix) {
     const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    // Parameterised tests are named "Case/0": one directory level, not two (the destructor
+    // would leave the outer one behind).
+    std::string test = info != nullptr ? info->name() : "none";
+    std::replace(test.begin(), test.end(), '/', '_');
     path_ = std::filesystem::temp_directory_path() /
-            (prefix + "_" + std::string(info != nullptr ? info->name() : "none") + "_" +
-             std::to_string(reinterpret_cast<uintptr_t>(this)));
+            (prefix + "_" + test + "_" + std::to_string(reinterpret_cast<uintptr_t>(this)));
     std::filesystem::create_directories(path_);
   }
   TempDir(const TempDir&) = delete;
