@@ -272,9 +272,9 @@ std::vector<int> GridVotes(const FlatForest& forest, const cv::Mat& samples) {
 }
 
 // The auto-context stage's boxes, in cells of a grid whose longer side is 64 (they scale with
-// the grid), relative to the cell's centre; kToEdge reaches the grid's border. Unlike the pixel
-// boxes, one that falls outside the grid is not clamped: it reads as -1, "nothing there"
-// (the column above a top-row cell).
+// the grid), relative to the cell's centre; kToEdge reaches the grid's border. Boxes are clipped
+// to the grid, but unlike the pixel boxes one left empty is not moved inside: it reads as -1,
+// "nothing there" (the column above a top-row cell).
 constexpr std::array<Box, 10> kContextBoxes = {{
     {-0.5f, -0.5f, 0.5f, 0.5f},              // the cell's own first-stage votes
     {-2.5f, -2.5f, 2.5f, 2.5f},              // its neighbourhood
@@ -288,6 +288,7 @@ constexpr std::array<Box, 10> kContextBoxes = {{
     {-kToEdge, -kToEdge, kToEdge, kToEdge},  // the whole photo
 }};
 constexpr int kContextFeatureVersion = 1;
+constexpr int kMaxContextStages = 4;
 // Per-photo colour models: the cell's colour relative to this photo's confident sky, wall,
 // vegetation and ground (outputs 2, 1, 3, 4). The same pale blue is sky in one photo and a
 // painted wall under a deeper sky in another; only the photo's own classes tell them apart.
@@ -301,6 +302,8 @@ constexpr int kStackedFeatureCount = kFeatureCount + kContextFeatureCount;
 cv::Mat StackContext(const cv::Mat& samples, const std::vector<int>& votes, cv::Size grid,
                      int trees) {
   const int cells = grid.area();
+  CV_DbgAssert(samples.rows == cells && samples.cols == kFeatureCount &&
+               votes.size() == static_cast<size_t>(cells) * kOutputs && trees > 0);
   cv::Mat stacked(cells, kStackedFeatureCount, CV_32F);
   samples.copyTo(stacked.colRange(0, kFeatureCount));
   std::array<cv::Mat, kOutputs> integral;
@@ -392,18 +395,30 @@ std::array<cv::Mat, kForestLabels.size()> ProbabilitiesFromVotes(const std::vect
   return maps;
 }
 
-// The last stage's votes on the whole grid: the first forest's, then each context forest's on
-// the context of the stage before. What Segment serves and what the training calibration is
-// fitted on, so the two cannot drift apart.
-std::vector<int> ModelVotes(const FlatForest& forest,
-                            std::span<const std::shared_ptr<const FlatForest>> context_forests,
-                            const PatchFeatures& features) {
-  std::vector<int> votes = GridVotes(forest, features.samples);
-  int trees = static_cast<int>(forest.roots.size());
+// A forest's votes on the whole grid and its tree count: what the calibration divides by.
+struct Votes {
+  std::vector<int> counts;
+  int trees = 0;
+};
+
+Votes ForestGridVotes(const FlatForest& forest, const cv::Mat& samples) {
+  return {GridVotes(forest, samples), static_cast<int>(forest.roots.size())};
+}
+
+// The samples of the stage after the one that cast `votes` (StackContext): the one step from a
+// stage to the next, shared by Segment and the training's out-of-fold folds.
+cv::Mat NextStageSamples(const PatchFeatures& features, const Votes& votes) {
+  return StackContext(features.samples, votes.counts, features.grid_size, votes.trees);
+}
+
+// What Segment calibrates and serves: the first forest's votes, then each context forest's on
+// the stage before.
+Votes ModelVotes(const FlatForest& forest,
+                 std::span<const std::shared_ptr<const FlatForest>> context_forests,
+                 const PatchFeatures& features) {
+  Votes votes = ForestGridVotes(forest, features.samples);
   for (const std::shared_ptr<const FlatForest>& context_forest : context_forests) {
-    const cv::Mat stacked = StackContext(features.samples, votes, features.grid_size, trees);
-    votes = GridVotes(*context_forest, stacked);
-    trees = static_cast<int>(context_forest->roots.size());
+    votes = ForestGridVotes(*context_forest, NextStageSamples(features, votes));
   }
   return votes;
 }
@@ -581,6 +596,12 @@ struct TrainingGrid {
 }  // namespace
 
 int PatchFeatureCount() { return kFeatureCount; }
+int PatchContextFeatureCount() { return kContextFeatureCount; }
+
+cv::Mat internal::StackContext(const cv::Mat& samples, const std::vector<int>& votes, cv::Size grid,
+                               int trees) {
+  return citypose::StackContext(samples, votes, grid, trees);
+}
 
 bool PatchFeatureOptions::IsValid(std::string* error) const {
   auto fail = [error](const char* message) {
@@ -610,7 +631,9 @@ bool PatchTrainingOptions::IsValid(std::string* error) const {
   if (!(calibration_fraction > 0.0 && calibration_fraction < 0.9)) {
     return fail("calibration_fraction must be in (0, 0.9)");
   }
-  if (context_stages < 0 || context_stages > 4) return fail("context_stages must be in [0, 4]");
+  if (context_stages < 0 || context_stages > kMaxContextStages) {
+    return fail("context_stages must be in [0, 4]");
+  }
   if (context_stages > 0 && (context_folds < 2 || context_folds > 20)) {
     return fail("context_folds must be in [2, 20]");
   }
@@ -866,12 +889,10 @@ StatusOr<PatchTrainingReport> TrainPatchClassifier(
             grow([&](const TrainingGrid& g) { return fold[g.photo] != k; }, stage,
                  "forest (context fold)");
         if (!fold_forest.ok()) return fold_forest.status();
-        const int trees = static_cast<int>(fold_forest->roots.size());
         for (TrainingGrid& g : grids) {
           if (fold[g.photo] != k) continue;
-          g.stage_samples.push_back(StackContext(g.features.samples,
-                                                 GridVotes(*fold_forest, g.stage_samples[stage]),
-                                                 g.features.grid_size, trees));
+          g.stage_samples.push_back(
+              NextStageSamples(g.features, ForestGridVotes(*fold_forest, g.stage_samples[stage])));
         }
         report_progress("context folds", static_cast<double>(k + 1) / options.context_folds);
       }
@@ -959,8 +980,18 @@ StatusOr<std::unique_ptr<PatchClassifierSegmenter>> PatchClassifierSegmenter::Cr
       return fail(why);
     }
     int context_stages = 0;
-    if (version >= 2) fs["context_stages"] >> context_stages;
-    if (context_stages < 0 || context_stages > 4) return fail("context_stages out of range");
+    if (version >= 2) {
+      // Required: without it a file holding context forests would serve the first forest's
+      // votes with the calibration of the last stage.
+      if (!fs["context_stages"].isInt()) return fail("context_stages missing");
+      fs["context_stages"] >> context_stages;
+    }
+    if (context_stages < 0 || context_stages > kMaxContextStages) {
+      return fail("context_stages out of range");
+    }
+    if (!fs[ContextPrefix(context_stages) + "roots"].empty()) {
+      return fail("holds more context forests than context_stages says");
+    }
     if (context_stages > 0) {
       int context_version = 0, context_count = 0;
       fs["context_feature_version"] >> context_version;
@@ -1045,10 +1076,9 @@ StatusOr<SegmentationResult> PatchClassifierSegmenter::Segment(const cv::Mat& bg
     SegmentationResult result;
     result.input_size = bgr.size();
     result.working_size = features.grid_size;
-    const FlatForest& last = context_forests_.empty() ? *forest_ : *context_forests_.back();
-    auto maps = ProbabilitiesFromVotes(ModelVotes(*forest_, context_forests_, features),
-                                       features.grid_size, static_cast<int>(last.roots.size()),
-                                       temperature_, vote_floor_, smoothing_sigma_cells_);
+    const Votes votes = ModelVotes(*forest_, context_forests_, features);
+    auto maps = ProbabilitiesFromVotes(votes.counts, features.grid_size, votes.trees, temperature_,
+                                       vote_floor_, smoothing_sigma_cells_);
     const int factor = options_.edge_refinement_factor;
     // The photo at the served maps' size: the guided filter's guide and the colour steps' pixels.
     const cv::Size served =

@@ -8,8 +8,9 @@
 // pixels of the working image) is described by the channel means over boxes around it (the cell,
 // two larger centred boxes, a wide horizontal strip, and boxes above and below it: sky lies above
 // façades and ground below), local contrast, its row position and the image's mean colour. A
-// cv::ml::RTrees forest votes per cell; vote fractions are calibrated to probabilities with a
-// temperature fitted on training photos held out from the forest, then upsampled on demand.
+// cv::ml::RTrees forest votes per cell; the last stage's vote fractions (below) are calibrated to
+// probabilities with a temperature fitted on training photos held out from its forest, then
+// upsampled on demand.
 //
 // The forest has six outputs: other, façade wall, sky, vegetation, ground, window. Façade in the
 // result is wall + window. LabelMeFacade has no roof class, so p(roof) is zero with this model.
@@ -38,6 +39,11 @@ namespace citypose {
 
 namespace internal {
 struct FlatForest;
+// A context stage's samples for one grid (exposed for tests): `samples` (grid.area() rows of
+// PatchFeatureCount()) followed by PatchContextFeatureCount() columns computed from the
+// previous stage's `votes` (grid.area() x 6 counts out of `trees`).
+cv::Mat StackContext(const cv::Mat& samples, const std::vector<int>& votes, cv::Size grid,
+                     int trees);
 }  // namespace internal
 
 struct PatchFeatureOptions {
@@ -53,6 +59,10 @@ struct PatchFeatureOptions {
 // Bumped whenever the feature layout changes; a model records the version it was trained with.
 inline constexpr int kPatchFeatureVersion = 1;
 int PatchFeatureCount();
+// Columns a context stage adds: 10 boxes x 6 outputs of vote fractions, then L, u, v of the cell
+// minus the vote-weighted mean of sky, wall, vegetation and ground (1e4 when a class has less
+// than one confident cell).
+int PatchContextFeatureCount();
 
 struct PatchFeatures {
   cv::Size working_size;  // the resized photo: grid_size * stride
@@ -79,13 +89,17 @@ struct PatchTrainingOptions {
   // forest is then grown on all photos.
   double calibration_fraction = 0.2;
   // Auto-context stages after the first forest (0: the first forest only). Each stage's forest
-  // sees the features plus the previous stage's votes around the cell; serving costs one forest
-  // pass per stage.
+  // sees the features plus the previous stage's votes around the cell and the class colours
+  // (PatchContextFeatureCount); serving costs one forest pass per stage.
   int context_stages = 1;
   // A context stage must learn from the previous stage's votes as they look on photos that
   // stage never saw (on its own training photos they are overconfident), so each photo's
   // context comes from a forest grown without its fold (a photo and its mirror image share a
-  // fold). Costs `context_folds` more forests of training time per stage.
+  // fold). Costs `context_folds` more forests of training time per stage. With two or more
+  // stages the folds are not nested (a later stage's fold forest learns from context that
+  // earlier fold forests built with the held-out fold's labels): the usual stacking shortcut.
+  // Training keeps every photo's full grid per stage in memory (about 1.3 GB for the shipped
+  // model's 200 photos and mirrors, one stage).
   int context_folds = 4;
 
   bool IsValid(std::string* error) const;

@@ -183,16 +183,19 @@ TEST(PatchClassifierSegmenterTest, CorruptedModelsAreClearErrors) {
   }
 }
 
-// A two-leaf forest in OpenCV's YAML: the root splits on feature `var` at 0.5, the left leaf
-// votes for output 1 (façade wall), the right one for output 2 (sky).
-std::string TinyForestYaml(const std::string& prefix, int var) {
+// A two-leaf forest in OpenCV's YAML: the root splits on feature `var` at 0.5; the left leaf
+// votes for output `left_output`, the right one for `right_output` (1 façade wall, 2 sky).
+std::string TinyForestYaml(const std::string& prefix, int var, int left_output = 1,
+                           int right_output = 2) {
   auto matrix = [&prefix](const std::string& name, const char* type, const std::string& data,
                           int rows) {
     return prefix + name + ": !!opencv-matrix\n   rows: " + std::to_string(rows) +
            "\n   cols: 1\n   dt: " + type + "\n   data: [ " + data + " ]\n";
   };
   return matrix("roots", "i", "0", 1) + matrix("var", "i", std::to_string(var) + ", -1, -1", 3) +
-         matrix("threshold", "f", "0.5, 0., 0.", 3) + matrix("left", "i", "1, 1, 2", 3) +
+         matrix("threshold", "f", "0.5, 0., 0.", 3) +
+         matrix("left", "i",
+                "1, " + std::to_string(left_output) + ", " + std::to_string(right_output), 3) +
          matrix("right", "i", "2, -1, -1", 3);
 }
 
@@ -205,41 +208,52 @@ std::string TinyModelYaml(int version, const std::string& context) {
          TinyForestYaml("", 0) + context;
 }
 
-// Version 1 files (one forest) still load; a version 2 file's context stage is read and used,
-// and a context stage of another layout or with out-of-range nodes is refused.
+// Version 1 files (one forest) still load; a version 2 file's context stages are read and each
+// one is used, and a context stage of another layout, with out-of-range nodes, missing or extra
+// is refused.
 TEST(PatchClassifierSegmenterTest, ContextStageLoadsAndIsChecked) {
-  // Context feature 0 of the stacked row follows the features: the cell's own vote fraction of
-  // output 0 ("other"), which the tiny first forest never votes for, so every cell is façade.
+  // Stacked column PatchFeatureCount() + k is the previous stage's own-cell vote fraction of
+  // output k. The first forest calls this bright photo sky (its L mean, feature 0, is over 0.5).
+  // Context stage 1 splits on the fraction of "other" (0 <= 0.5: façade wall); stage 2 on the
+  // fraction of façade wall (1 > 0.5: sky). So the answer tells how many stages ran.
   const int stacked_first = PatchFeatureCount();
-  auto context_header = [](int stages) {
+  const std::string count = std::to_string(PatchContextFeatureCount());
+  auto context_header = [&count](int stages) {
     return "context_stages: " + std::to_string(stages) +
-           "\ncontext_feature_version: 1\ncontext_feature_count: 72\ncontext_folds: 2\n";
+           "\ncontext_feature_version: 1\ncontext_feature_count: " + count + "\ncontext_folds: 2\n";
   };
   struct Case {
     std::string name;
     std::string content;
     bool loads;
     int stages;
+    SegClass answer;
   };
   const std::string stage1 = TinyForestYaml("context1_", stacked_first);
+  const std::string stage2 = TinyForestYaml("context2_", stacked_first + 1, 1, 2);
   const std::vector<Case> cases = {
-      {"v1.yml", TinyModelYaml(1, ""), true, 0},
-      {"v2_single.yml", TinyModelYaml(2, "context_stages: 0\n"), true, 0},
-      {"v2_context.yml", TinyModelYaml(2, context_header(1) + stage1), true, 1},
-      {"v2_two_stages.yml",
-       TinyModelYaml(2, context_header(2) + stage1 + TinyForestYaml("context2_", stacked_first)),
-       true, 2},
+      {"v1.yml", TinyModelYaml(1, ""), true, 0, SegClass::kSky},
+      {"v2_single.yml", TinyModelYaml(2, "context_stages: 0\n"), true, 0, SegClass::kSky},
+      {"v2_context.yml", TinyModelYaml(2, context_header(1) + stage1), true, 1, SegClass::kFacade},
+      {"v2_two_stages.yml", TinyModelYaml(2, context_header(2) + stage1 + stage2), true, 2,
+       SegClass::kSky},
       {"v2_layout.yml",
        TinyModelYaml(2,
                      "context_stages: 1\ncontext_feature_version: 1\ncontext_feature_count: "
                      "59\n" +
                          stage1),
-       false, 0},
+       false, 0, SegClass::kOther},
       {"v2_out_of_range.yml",
-       TinyModelYaml(2, context_header(1) + TinyForestYaml("context1_", stacked_first + 72)), false,
-       0},
-      {"v2_missing_stage.yml", TinyModelYaml(2, context_header(2) + stage1), false, 0},
-      {"v2_no_context_forest.yml", TinyModelYaml(2, context_header(1)), false, 0},
+       TinyModelYaml(2,
+                     context_header(1) +
+                         TinyForestYaml("context1_", stacked_first + PatchContextFeatureCount())),
+       false, 0, SegClass::kOther},
+      {"v2_missing_stage.yml", TinyModelYaml(2, context_header(2) + stage1), false, 0,
+       SegClass::kOther},
+      {"v2_no_context_forest.yml", TinyModelYaml(2, context_header(1)), false, 0, SegClass::kOther},
+      {"v2_no_stage_count.yml", TinyModelYaml(2, stage1), false, 0, SegClass::kOther},
+      {"v2_extra_stage.yml", TinyModelYaml(2, context_header(1) + stage1 + stage2), false, 0,
+       SegClass::kOther},
   };
   const cv::Mat photo(96, 128, CV_8UC3, cv::Scalar(200, 120, 40));
   PatchClassifierOptions options;
@@ -258,13 +272,48 @@ TEST(PatchClassifierSegmenterTest, ContextStageLoadsAndIsChecked) {
     EXPECT_EQ((*segmenter)->context_stages(), c.stages) << c.name;
     auto seg = (*segmenter)->Segment(photo);
     ASSERT_TRUE(seg.ok()) << c.name;
-    // The first forest alone calls this photo sky or façade by its L mean (feature 0); the
-    // context forest always says façade.
-    if (c.stages > 0) {
-      const cv::Mat facade = seg->ProbabilityAt(SegClass::kFacade, photo.size());
-      EXPECT_GT(cv::mean(facade)[0], 0.9) << c.name;
-    }
+    const cv::Mat p = seg->ProbabilityAt(c.answer, photo.size());
+    EXPECT_GT(cv::mean(p)[0], 0.9) << c.name;
   }
+}
+
+// The context columns on a known grid: sky votes over the top half, façade wall below, a photo
+// of two flat colours split at the same row.
+TEST(PatchClassifierSegmenterTest, StackContextColumns) {
+  cv::Mat photo(384, 512, CV_8UC3, cv::Scalar(60, 90, 140));
+  photo.rowRange(0, 192).setTo(cv::Scalar(230, 200, 170));
+  StatusOr<PatchFeatures> features = ExtractPatchFeatures(photo, PatchFeatureOptions{});
+  ASSERT_TRUE(features.ok());
+  const cv::Size grid = features->grid_size;
+  ASSERT_EQ(grid, cv::Size(64, 48));
+  constexpr int kTrees = 10, kOutputs = 6, kSky = 2, kWall = 1;
+  std::vector<int> votes(static_cast<size_t>(grid.area()) * kOutputs, 0);
+  for (int cell = 0; cell < grid.area(); ++cell) {
+    votes[static_cast<size_t>(cell) * kOutputs + (cell / grid.width < 24 ? kSky : kWall)] = kTrees;
+  }
+  const cv::Mat stacked = internal::StackContext(features->samples, votes, grid, kTrees);
+  const int base = PatchFeatureCount();
+  ASSERT_EQ(stacked.cols, base + PatchContextFeatureCount());
+  ASSERT_EQ(stacked.rows, grid.area());
+  EXPECT_EQ(cv::norm(stacked.colRange(0, base), features->samples, cv::NORM_INF), 0.0);
+  auto box = [&](int gx, int gy, int b, int k) {
+    return stacked.at<float>(gy * grid.width + gx, base + b * kOutputs + k);
+  };
+  // A top-row cell: its own votes are sky, nothing lies above it, 23 of the 47 rows below are sky,
+  // and half the photo is sky.
+  EXPECT_FLOAT_EQ(box(10, 0, 0, kSky), 1.0f);
+  for (int k = 0; k < kOutputs; ++k) EXPECT_FLOAT_EQ(box(10, 0, 3, k), -1.0f);
+  EXPECT_NEAR(box(10, 0, 4, kSky), 23.0 / 47.0, 1e-6);
+  EXPECT_NEAR(box(10, 0, 9, kSky), 0.5, 1e-6);
+  EXPECT_NEAR(box(10, 0, 9, kWall), 0.5, 1e-6);
+  // Colours: a sky cell matches the photo's sky (0 offset) and differs from its wall; no
+  // vegetation or ground was voted, so those models are absent (1e4).
+  const int colours = base + 10 * kOutputs;
+  for (int c = 0; c < 3; ++c)
+    EXPECT_NEAR(stacked.at<float>(5 * grid.width + 10, colours + c), 0.0, 1e-3);
+  EXPECT_GT(std::abs(stacked.at<float>(5 * grid.width + 10, colours + 3)), 20.0f);
+  EXPECT_FLOAT_EQ(stacked.at<float>(5 * grid.width + 10, colours + 6), 1e4f);
+  EXPECT_FLOAT_EQ(stacked.at<float>(5 * grid.width + 10, colours + 9), 1e4f);
 }
 
 // Measured with the committed model on val photos 1-5 (citypose-eval-seg --limit 5), minus a
