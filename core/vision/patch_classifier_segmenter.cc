@@ -585,12 +585,26 @@ std::string ReadForest(const cv::FileStorage& fs, const std::string& prefix, int
 struct TrainingGrid {
   int photo = 0;
   PatchFeatures features;
-  // Per stage, what its forest sees: [0] the features, [s] the features stacked with the
-  // out-of-fold context of stage s - 1 (StackContext). Earlier stages are released once the
-  // next one is built.
-  std::vector<cv::Mat> stage_samples;
+  // context[s - 1]: the context columns stage s sees after the features, built out of fold
+  // from stage s - 1's votes (StackContext's last PatchContextFeatureCount() columns; only
+  // those are kept: the features would be copied once per stage). Released once the next
+  // stage's are built.
+  std::vector<cv::Mat> context;
   cv::Mat outputs;           // CV_8U forest output per cell, 255 = unlabelled
   std::vector<int> sampled;  // labelled cells, at most cells_per_photo
+
+  // What stage `stage`'s forest sees for every cell: the features, then its context.
+  cv::Mat StageSamples(int stage) const {
+    if (stage == 0) return features.samples;
+    cv::Mat stacked;
+    cv::hconcat(features.samples, context[stage - 1], stacked);
+    return stacked;
+  }
+  // The same for one cell, written into `row` (1 x the stage's column count).
+  void CopyStageRow(int stage, int cell, cv::Mat row) const {
+    features.samples.row(cell).copyTo(row.colRange(0, kFeatureCount));
+    if (stage > 0) context[stage - 1].row(cell).copyTo(row.colRange(kFeatureCount, row.cols));
+  }
 };
 
 }  // namespace
@@ -751,7 +765,6 @@ StatusOr<PatchTrainingReport> TrainPatchClassifier(
         }
       }
       g.features = std::move(*features);
-      g.stage_samples = {g.features.samples};
       grids.push_back(std::move(g));
     }
     report_progress("features", static_cast<double>(i + 1) / stems.size());
@@ -772,7 +785,7 @@ StatusOr<PatchTrainingReport> TrainPatchClassifier(
     for (const TrainingGrid& g : grids) {
       if (!use(g)) continue;
       for (int cell : g.sampled) {
-        g.stage_samples[stage].row(cell).copyTo(samples.row(r));
+        g.CopyStageRow(stage, cell, samples.row(r));
         responses.at<int>(r) = kForestLabels[g.outputs.at<uint8_t>(
             cell / g.features.grid_size.width, cell % g.features.grid_size.width)];
         ++r;
@@ -826,7 +839,7 @@ StatusOr<PatchTrainingReport> TrainPatchClassifier(
     for (size_t i = 0; i < grids.size(); i += 2) {  // grids alternate original, mirror
       if (!is_held[grids[i].photo]) continue;
       held_grids.push_back(&grids[i]);
-      held_votes.push_back(GridVotes(*forest, grids[i].stage_samples[stage]));
+      held_votes.push_back(GridVotes(*forest, grids[i].StageSamples(stage)));
     }
     auto nll = [&](double t, double floor, double sigma) {
       double total = 0.0;
@@ -891,8 +904,9 @@ StatusOr<PatchTrainingReport> TrainPatchClassifier(
         if (!fold_forest.ok()) return fold_forest.status();
         for (TrainingGrid& g : grids) {
           if (fold[g.photo] != k) continue;
-          g.stage_samples.push_back(
-              NextStageSamples(g.features, ForestGridVotes(*fold_forest, g.stage_samples[stage])));
+          const cv::Mat next =
+              NextStageSamples(g.features, ForestGridVotes(*fold_forest, g.StageSamples(stage)));
+          g.context.push_back(next.colRange(kFeatureCount, next.cols).clone());
         }
         report_progress("context folds", static_cast<double>(k + 1) / options.context_folds);
       }
@@ -900,7 +914,7 @@ StatusOr<PatchTrainingReport> TrainPatchClassifier(
       if (!forest.ok()) return forest.status();
       forests.push_back(std::move(*forest));
       if (stage > 0) {
-        for (TrainingGrid& g : grids) g.stage_samples[stage].release();
+        for (TrainingGrid& g : grids) g.context[stage - 1].release();
       }
     }
     const int last = options.context_stages;

@@ -98,8 +98,7 @@ struct PatchTrainingOptions {
   // fold). Costs `context_folds` more forests of training time per stage. With two or more
   // stages the folds are not nested (a later stage's fold forest learns from context that
   // earlier fold forests built with the held-out fold's labels): the usual stacking shortcut.
-  // Training keeps every photo's full grid per stage in memory (about 1.3 GB for the shipped
-  // model's 200 photos and mirrors, one stage).
+  // Training keeps every photo's full grid of features, and of context per stage, in memory.
   int context_folds = 4;
 
   bool IsValid(std::string* error) const;
