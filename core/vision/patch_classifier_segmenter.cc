@@ -584,6 +584,7 @@ std::string ReadForest(const cv::FileStorage& fs, const std::string& prefix, int
 // the random cells the forests grow on.
 struct TrainingGrid {
   int photo = 0;
+  bool mirrored = false;  // the calibration scores the originals only
   PatchFeatures features;
   // context[s - 1]: the context columns stage s sees after the features, built out of fold
   // from stage s - 1's votes (StackContext's last PatchContextFeatureCount() columns; only
@@ -740,6 +741,7 @@ StatusOr<PatchTrainingReport> TrainPatchClassifier(
       if (!features.ok()) return features.status();
       TrainingGrid g;
       g.photo = static_cast<int>(i);
+      g.mirrored = flip == 1;
       g.outputs.create(features->grid_size, CV_8U);
       // The label at each cell centre: the pixel whose area contains it in the input photo.
       const double sx = static_cast<double>(labels.cols) / features->working_size.width;
@@ -836,10 +838,10 @@ StatusOr<PatchTrainingReport> TrainPatchClassifier(
     // Votes do not depend on the calibration: count them once per held-out photo.
     std::vector<const TrainingGrid*> held_grids;
     std::vector<std::vector<int>> held_votes;
-    for (size_t i = 0; i < grids.size(); i += 2) {  // grids alternate original, mirror
-      if (!is_held[grids[i].photo]) continue;
-      held_grids.push_back(&grids[i]);
-      held_votes.push_back(GridVotes(*forest, grids[i].StageSamples(stage)));
+    for (const TrainingGrid& g : grids) {
+      if (g.mirrored || !is_held[g.photo]) continue;
+      held_grids.push_back(&g);
+      held_votes.push_back(GridVotes(*forest, g.StageSamples(stage)));
     }
     auto nll = [&](double t, double floor, double sigma) {
       double total = 0.0;
