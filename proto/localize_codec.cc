@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 #include <set>
 
+#include "core/estimate/position_uncertainty.h"
 #include "core/geo/rotation.h"
 
 namespace citypose::wire {
@@ -68,16 +69,15 @@ class ObjectReader {
   ObjectReader(const json& value, std::string path, Errors* errors)
       : path_(std::move(path)), errors_(errors) {
     if (!value.is_object()) {
-      errors_->Fail(path_, "INVALID_TYPE", (path_.empty() ? "the request" : path_) +
-                                               " must be a JSON object");
+      errors_->Fail(path_, "INVALID_TYPE",
+                    (path_.empty() ? "the request" : path_) + " must be a JSON object");
       return;
     }
     for (const auto& [key, item] : value.items()) {
       std::string canonical = CanonicalKey(key);
       for (const auto& entry : entries_) {
         if (entry.first == canonical) {
-          errors_->Fail(Path(canonical), "CONFLICTING_FIELDS",
-                        Path(canonical) + " is given twice");
+          errors_->Fail(Path(canonical), "CONFLICTING_FIELDS", Path(canonical) + " is given twice");
         }
       }
       entries_.emplace_back(std::move(canonical), &item);
@@ -139,9 +139,8 @@ class ObjectReader {
     const bool ok = (lo_open ? *d > lo : *d >= lo) && (hi_open ? *d < hi : *d <= hi);
     if (!ok) {
       errors_->Fail(Path(key), "FIELD_OUT_OF_RANGE",
-                    Path(key) + " must be in " + (lo_open ? "(" : "[") + FormatNumber(lo) +
-                        ", " + FormatNumber(hi) + (hi_open ? ")" : "]") + ", got " +
-                        FormatNumber(*d));
+                    Path(key) + " must be in " + (lo_open ? "(" : "[") + FormatNumber(lo) + ", " +
+                        FormatNumber(hi) + (hi_open ? ")" : "]") + ", got " + FormatNumber(*d));
       return std::nullopt;
     }
     return d;
@@ -158,8 +157,8 @@ class ObjectReader {
     }
     if (*d < lo || *d > hi) {
       errors_->Fail(Path(key), "FIELD_OUT_OF_RANGE",
-                    Path(key) + " must be in [" + std::to_string(lo) + ", " +
-                        std::to_string(hi) + "], got " + FormatNumber(*d));
+                    Path(key) + " must be in [" + std::to_string(lo) + ", " + std::to_string(hi) +
+                        "], got " + FormatNumber(*d));
       return std::nullopt;
     }
     return static_cast<int>(*d);
@@ -188,8 +187,9 @@ class ObjectReader {
 
   void Require(std::string_view key, std::string_view what = "") {
     if (errors_->failed() || Has(key)) return;
-    errors_->Fail(Path(key), "REQUIRED_FIELD_MISSING",
-                  Path(key) + " is required" + (what.empty() ? "" : std::string(": ") + std::string(what)));
+    errors_->Fail(
+        Path(key), "REQUIRED_FIELD_MISSING",
+        Path(key) + " is required" + (what.empty() ? "" : std::string(": ") + std::string(what)));
   }
 
   void Finish() {
@@ -227,9 +227,9 @@ void ParseIntrinsics(ObjectReader& parent, IntrinsicsSpec* spec) {
   if (r.errors()->failed()) return;
   const bool any_explicit = spec->fx || spec->fy || spec->cx || spec->cy;
   if (spec->horizontal_fov_deg && any_explicit) {
-    r.errors()->Fail(parent.Path("intrinsics"), "CONFLICTING_FIELDS",
-                     parent.Path("intrinsics") +
-                         ": give either fx/fy/cx/cy or horizontalFovDeg, not both");
+    r.errors()->Fail(
+        parent.Path("intrinsics"), "CONFLICTING_FIELDS",
+        parent.Path("intrinsics") + ": give either fx/fy/cx/cy or horizontalFovDeg, not both");
   } else if (!spec->horizontal_fov_deg && !spec->fx) {
     r.errors()->Fail(r.Path("fx"), "REQUIRED_FIELD_MISSING",
                      r.Path("fx") + " (or " + r.Path("horizontalFovDeg") + ") is required");
@@ -326,7 +326,8 @@ std::array<int8_t, 256> Base64Table() {
   std::array<int8_t, 256> table;
   table.fill(-1);
   const char* alphabet = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789";
-  for (int i = 0; i < 62; ++i) table[static_cast<unsigned char>(alphabet[i])] = static_cast<int8_t>(i);
+  for (int i = 0; i < 62; ++i)
+    table[static_cast<unsigned char>(alphabet[i])] = static_cast<int8_t>(i);
   table['+'] = table['-'] = 62;
   table['/'] = table['_'] = 63;
   return table;
@@ -339,7 +340,9 @@ double Round(double v, double scale) {
 
 json QuaternionJson(const Eigen::Matrix3d& rotation) {
   const QuaternionWxyz q = QuaternionFromRotation(rotation);
-  return {{"w", Round(q.w, 1e9)}, {"x", Round(q.x, 1e9)}, {"y", Round(q.y, 1e9)},
+  return {{"w", Round(q.w, 1e9)},
+          {"x", Round(q.x, 1e9)},
+          {"y", Round(q.y, 1e9)},
           {"z", Round(q.z, 1e9)}};
 }
 
@@ -373,14 +376,14 @@ bool DecodeBase64(std::string_view text, std::string* out) {
 }
 
 std::string EncodeBase64(std::string_view bytes) {
-  static const char* kAlphabet =
-      "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  static const char* kAlphabet = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
   std::string out;
   out.reserve((bytes.size() + 2) / 3 * 4);
   size_t i = 0;
   for (; i + 2 < bytes.size(); i += 3) {
     const uint32_t v = (static_cast<uint8_t>(bytes[i]) << 16) |
-                       (static_cast<uint8_t>(bytes[i + 1]) << 8) | static_cast<uint8_t>(bytes[i + 2]);
+                       (static_cast<uint8_t>(bytes[i + 1]) << 8) |
+                       static_cast<uint8_t>(bytes[i + 2]);
     out.push_back(kAlphabet[(v >> 18) & 63]);
     out.push_back(kAlphabet[(v >> 12) & 63]);
     out.push_back(kAlphabet[(v >> 6) & 63]);
@@ -409,9 +412,9 @@ ApiErrorOr<LocalizeRequestData> ParseLocalizeRequest(std::string_view text,
   };
   json value = json::parse(text.begin(), text.end(), depth_guard, /*allow_exceptions=*/false);
   if (too_deep) {
-    return ApiError::InvalidArgument("", "INVALID_JSON",
-                                     "the request nests deeper than " +
-                                         std::to_string(max_depth) + " levels");
+    return ApiError::InvalidArgument(
+        "", "INVALID_JSON",
+        "the request nests deeper than " + std::to_string(max_depth) + " levels");
   }
   if (value.is_discarded()) {
     return ApiError::InvalidArgument("", "INVALID_JSON", "the request body is not valid JSON");
@@ -516,6 +519,13 @@ std::string WriteLocalizeResponse(const LocalizeResult& result, const SensorPose
     quality["logLikelihood"] = Round(result.log_likelihood, 1e4);
   }
   if (!result.message.empty()) quality["message"] = result.message;
+  const ErrorEllipse ellipse = EllipseFromCovariance(result.position_covariance);
+  if (std::isfinite(ellipse.semi_major_m) && std::isfinite(ellipse.semi_minor_m)) {
+    quality["horizontalAccuracyM"] = Round(ellipse.semi_major_m, 1e3);
+    quality["errorEllipse"] = {{"semiMajorM", Round(ellipse.semi_major_m, 1e3)},
+                               {"semiMinorM", Round(ellipse.semi_minor_m, 1e3)},
+                               {"majorAxisHeadingDeg", Round(ellipse.major_axis_heading_deg, 1e2)}};
+  }
   body["quality"] = std::move(quality);
   if (extras.diagnostics) {
     json timings = json::object();

@@ -128,26 +128,28 @@ INSTANTIATE_TEST_SUITE_P(
                   "sensor.latitude", "INVALID_TYPE"},
         ErrorCase{"HeightNegative", [](json& r) { r["sensor"]["heightAboveGroundM"] = -1; },
                   "sensor.heightAboveGroundM", "FIELD_OUT_OF_RANGE"},
-        ErrorCase{"PitchOutOfRange",
-                  [](json& r) { r["sensor"]["orientation"]["pitchDeg"] = 95; },
+        ErrorCase{"PitchOutOfRange", [](json& r) { r["sensor"]["orientation"]["pitchDeg"] = 95; },
                   "sensor.orientation.pitchDeg", "FIELD_OUT_OF_RANGE"},
-        ErrorCase{"HeadingMissing",
-                  [](json& r) { r["sensor"]["orientation"].erase("headingDeg"); },
+        ErrorCase{"HeadingMissing", [](json& r) { r["sensor"]["orientation"].erase("headingDeg"); },
                   "sensor.orientation.headingDeg", "REQUIRED_FIELD_MISSING"},
         ErrorCase{"OrientationMissing", [](json& r) { r["sensor"].erase("orientation"); },
                   "sensor.orientation", "REQUIRED_FIELD_MISSING"},
-        ErrorCase{"AnglesAndQuaternion",
-                  [](json& r) {
-                    r["sensor"]["orientation"]["quaternion"] = {{"w", 1}, {"x", 0}, {"y", 0}, {"z", 0}};
-                  },
-                  "sensor.orientation", "CONFLICTING_FIELDS"},
+        ErrorCase{
+            "AnglesAndQuaternion",
+            [](json& r) {
+              r["sensor"]["orientation"]["quaternion"] = {{"w", 1}, {"x", 0}, {"y", 0}, {"z", 0}};
+            },
+            "sensor.orientation", "CONFLICTING_FIELDS"},
         ErrorCase{"QuaternionNotUnit",
                   [](json& r) {
-                    r["sensor"]["orientation"] = {{"quaternion", {{"w", 2}, {"x", 0}, {"y", 0}, {"z", 0}}}};
+                    r["sensor"]["orientation"] = {
+                        {"quaternion", {{"w", 2}, {"x", 0}, {"y", 0}, {"z", 0}}}};
                   },
                   "sensor.orientation.quaternion", "FIELD_OUT_OF_RANGE"},
         ErrorCase{"QuaternionZero",
-                  [](json& r) { r["sensor"]["orientation"] = {{"quaternion", json::object()}}; },
+                  [](json& r) {
+                    r["sensor"]["orientation"] = {{"quaternion", json::object()}};
+                  },
                   "sensor.orientation.quaternion", "FIELD_OUT_OF_RANGE"},
         ErrorCase{"QuaternionUnknownField",
                   [](json& r) {
@@ -163,20 +165,23 @@ INSTANTIATE_TEST_SUITE_P(
                   "INVALID_TYPE"},
         ErrorCase{"IntrinsicsMissing", [](json& r) { r.erase("intrinsics"); }, "intrinsics",
                   "REQUIRED_FIELD_MISSING"},
-        ErrorCase{"FocalLengthZero", [](json& r) { r["intrinsics"]["fx"] = 0; },
-                  "intrinsics.fx", "FIELD_OUT_OF_RANGE"},
+        ErrorCase{"FocalLengthZero", [](json& r) { r["intrinsics"]["fx"] = 0; }, "intrinsics.fx",
+                  "FIELD_OUT_OF_RANGE"},
         ErrorCase{"FovAndFocal", [](json& r) { r["intrinsics"]["horizontalFovDeg"] = 60; },
                   "intrinsics", "CONFLICTING_FIELDS"},
         ErrorCase{"FovOutOfRange",
-                  [](json& r) { r["intrinsics"] = {{"horizontalFovDeg", 180}}; },
+                  [](json& r) {
+                    r["intrinsics"] = {{"horizontalFovDeg", 180}};
+                  },
                   "intrinsics.horizontalFovDeg", "FIELD_OUT_OF_RANGE"},
         ErrorCase{"OnlyPrincipalPoint",
-                  [](json& r) { r["intrinsics"] = {{"cx", 3}, {"cy", 2}}; }, "intrinsics.fx",
-                  "REQUIRED_FIELD_MISSING"},
+                  [](json& r) {
+                    r["intrinsics"] = {{"cx", 3}, {"cy", 2}};
+                  },
+                  "intrinsics.fx", "REQUIRED_FIELD_MISSING"},
         ErrorCase{"UnknownTopLevelField", [](json& r) { r["imagee"] = "x"; }, "imagee",
                   "UNKNOWN_FIELD"},
-        ErrorCase{"UnknownOptionsField",
-                  [](json& r) { r["options"]["returnDiagnostic"] = true; },
+        ErrorCase{"UnknownOptionsField", [](json& r) { r["options"]["returnDiagnostic"] = true; },
                   "options.returnDiagnostic", "UNKNOWN_FIELD"},
         ErrorCase{"UnknownEnumValue", [](json& r) { r["options"]["estimate"] = "POSITION"; },
                   "options.estimate", "UNKNOWN_ENUM_VALUE"},
@@ -188,8 +193,7 @@ INSTANTIATE_TEST_SUITE_P(
                   "options.deadlineMs", "FIELD_OUT_OF_RANGE"},
         ErrorCase{"DeadlineFraction", [](json& r) { r["options"]["deadlineMs"] = 10.5; },
                   "options.deadlineMs", "INVALID_TYPE"},
-        ErrorCase{"DiagnosticsNotBool",
-                  [](json& r) { r["options"]["returnDiagnostics"] = "yes"; },
+        ErrorCase{"DiagnosticsNotBool", [](json& r) { r["options"]["returnDiagnostics"] = "yes"; },
                   "options.returnDiagnostics", "INVALID_TYPE"},
         ErrorCase{"ImageMissing", [](json& r) { r.erase("image"); }, "image",
                   "REQUIRED_FIELD_MISSING"},
@@ -281,6 +285,8 @@ TEST(LocalizeCodecTest, WritesTheResponseShape) {
   result.log_likelihood = -std::numeric_limits<double>::infinity();
   result.confidence = 0.5;
   result.message = "rotation from 12 vertical segments";
+  result.position_covariance = 36.0 * Eigen::Matrix2d::Identity();  // the fix's 6 m
+  result.position_covariance(1, 1) = 4.0;
   result.timings_ms = {{"lines", 25.0}, {"verticalVp", 1.5}};
   result.counters = {{"lineSegments", 400}, {"verticalInliers", 12}};
   ResponseExtras extras;
@@ -301,6 +307,10 @@ TEST(LocalizeCodecTest, WritesTheResponseShape) {
   EXPECT_EQ(body["quality"]["status"], "ORIENTATION_ONLY");
   EXPECT_FALSE(body["quality"].contains("logLikelihood"));  // -inf is not JSON
   EXPECT_EQ(body["quality"]["message"], "rotation from 12 vertical segments");
+  EXPECT_DOUBLE_EQ(body["quality"]["horizontalAccuracyM"].get<double>(), 6.0);
+  EXPECT_DOUBLE_EQ(body["quality"]["errorEllipse"]["semiMajorM"].get<double>(), 6.0);
+  EXPECT_DOUBLE_EQ(body["quality"]["errorEllipse"]["semiMinorM"].get<double>(), 2.0);
+  EXPECT_DOUBLE_EQ(body["quality"]["errorEllipse"]["majorAxisHeadingDeg"].get<double>(), 90.0);
   EXPECT_EQ(body["diagnostics"]["timingsMs"]["lines"], 25.0);
   EXPECT_EQ(body["diagnostics"]["timingsMs"]["total"], 30.0);
   EXPECT_EQ(body["diagnostics"]["lineSegments"], 400);

@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "citypose/v1/localize.pb.h"
+#include "core/estimate/position_uncertainty.h"
 #include "core/geo/rotation.h"
 #include "proto/localize_codec.h"
 
@@ -92,6 +93,7 @@ TEST(LocalizeProtoTest, WhatTheCodecWritesParsesWithProtobuf) {
   result.log_likelihood = -1234.5;
   result.confidence = 0.82;
   result.message = "localized";
+  result.position_covariance << 2.0, 0.6, 0.6, 0.5;
   result.timings_ms = {{"lines", 25.3}, {"scoring", 12.9}};
   result.counters = {{"lineSegments", 412}, {"hypotheses", 96}, {"verticalInliers", 14}};
   ResponseExtras extras;
@@ -110,6 +112,12 @@ TEST(LocalizeProtoTest, WhatTheCodecWritesParsesWithProtobuf) {
   EXPECT_EQ(response.diagnostics().line_segments(), 412);
   EXPECT_EQ(response.diagnostics().timings_ms().at("total"), 80.2);
   EXPECT_EQ(response.diagnostics().request_id(), "r1");
+  const ErrorEllipse ellipse = EllipseFromCovariance(result.position_covariance);
+  EXPECT_NEAR(response.quality().horizontal_accuracy_m(), ellipse.semi_major_m, 1e-3);
+  EXPECT_NEAR(response.quality().error_ellipse().semi_major_m(), ellipse.semi_major_m, 1e-3);
+  EXPECT_NEAR(response.quality().error_ellipse().semi_minor_m(), ellipse.semi_minor_m, 1e-3);
+  EXPECT_NEAR(response.quality().error_ellipse().major_axis_heading_deg(),
+              ellipse.major_axis_heading_deg, 1e-2);
   // The quaternion is world_from_cam, read back by name.
   const auto& q = response.pose().orientation().quaternion();
   Eigen::Matrix3d r;

@@ -61,7 +61,7 @@ if(CITYPOSE_BUILD_TESTS)
            COMMAND citypose-localize --map ${PROJECT_SOURCE_DIR}/data/demo-city.osm
                    --request ${PROJECT_SOURCE_DIR}/proto/examples/localize_request.json)
   set_tests_properties(tools/localize_example_request PROPERTIES
-                       PASS_REGULAR_EXPRESSION "\"quality\":{[^}]*\"status\":\"[A-Z_]+\"")
+                       PASS_REGULAR_EXPRESSION "\"quality\":{.*\"horizontalAccuracyM\":[0-9.]+.*\"status\":\"[A-Z_]+\"")
   # Outside the map: the server's FAILED_PRECONDITION body, saying where coverage is.
   file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/localize_outside_coverage.json
        "{\"intrinsics\": {\"horizontalFovDeg\": 63.0},\n"

@@ -46,10 +46,10 @@
 #include "core/synth/scene_geometry.h"
 #include "core/vision/patch_classifier_segmenter.h"
 #include "proto/map_file.h"
+#include "tools/command_line.h"
 #include "tools/eval/eval_metrics.h"
 #include "tools/eval/eval_plots.h"
 #include "tools/eval/scene_loader.h"
-#include "tools/command_line.h"
 
 namespace citypose {
 namespace {
@@ -112,6 +112,10 @@ struct SceneOutcome {
   // the estimator's counters (what its confidence is made of, among others): what a better
   // confidence gate is fitted on.
   double most_likely_position_m = -1.0;
+  Eigen::Vector2d most_likely_error_enu = Eigen::Vector2d::Zero();  // estimate - truth, metres
+  // The answer's error (estimate - truth, east/north metres) and the covariance it reported.
+  Eigen::Vector2d error_enu = Eigen::Vector2d::Zero();
+  Eigen::Matrix2d covariance = Eigen::Matrix2d::Identity();
   std::map<std::string, double> counters;
   std::vector<std::pair<std::string, double>> timings_ms;
   LatLon position;  // the estimate
@@ -216,13 +220,17 @@ SceneOutcome EvaluateScene(const std::string& dir, const std::string& name, cons
     if (result->most_likely.has_value()) {
       out.most_likely_position_m =
           eval::PositionErrorM(result->most_likely->position, scene->truth.position);
+      out.most_likely_error_enu =
+          eval::PositionErrorEnu(result->most_likely->position, scene->truth.position);
     }
+    out.covariance = result->position_covariance;
     out.counters = result->counters;
   }
   out.rotation_deg = eval::RotationErrorDeg(out.world_from_cam, scene->truth.world_from_cam);
   out.vertical_deg = eval::VerticalErrorDeg(out.world_from_cam, scene->truth.world_from_cam);
   out.heading_deg = eval::HeadingErrorDeg(out.world_from_cam, scene->truth.world_from_cam);
   out.position_m = eval::PositionErrorM(out.position, scene->truth.position);
+  out.error_enu = eval::PositionErrorEnu(out.position, scene->truth.position);
   return out;
 }
 
@@ -247,7 +255,9 @@ bool WriteCsv(const std::string& path, const std::vector<SceneOutcome>& outcomes
   std::ofstream csv(path);
   csv << "scene,status,sensor_rotation_error_deg,sensor_position_error_m,rotation_error_deg,"
          "position_error_m,confidence,log_likelihood,localize_ms,width,height,"
-         "most_likely_position_error_m,vertical_error_deg,heading_error_deg";
+         "most_likely_position_error_m,vertical_error_deg,heading_error_deg,"
+         "most_likely_error_east_m,most_likely_error_north_m,error_east_m,error_north_m,"
+         "covariance_ee,covariance_en,covariance_nn";
   for (const std::string& s : stages) csv << "," << CsvField("ms_" + s);
   // One column per counter any scene reported (empty where a scene did not).
   std::set<std::string> counters;
@@ -262,10 +272,13 @@ bool WriteCsv(const std::string& path, const std::vector<SceneOutcome>& outcomes
       csv << "," << Num(o.sensor_rotation_deg) << "," << Num(o.sensor_position_m) << ","
           << Num(o.rotation_deg) << "," << Num(o.position_m) << "," << Num(o.confidence) << ","
           << Num(o.log_likelihood, "%.3f") << "," << Num(o.localize_ms, "%.2f") << "," << o.width
-          << "," << o.height << "," << Num(o.most_likely_position_m) << ","
-          << Num(o.vertical_deg) << "," << Num(o.heading_deg);
+          << "," << o.height << "," << Num(o.most_likely_position_m) << "," << Num(o.vertical_deg)
+          << "," << Num(o.heading_deg) << "," << Num(o.most_likely_error_enu.x()) << ","
+          << Num(o.most_likely_error_enu.y()) << "," << Num(o.error_enu.x()) << ","
+          << Num(o.error_enu.y()) << "," << Num(o.covariance(0, 0), "%.6g") << ","
+          << Num(o.covariance(0, 1), "%.6g") << "," << Num(o.covariance(1, 1), "%.6g");
     } else {
-      csv << ",,,,,,,,,,,,";
+      csv << ",,,,,,,,,,,,,,,,,,,";
     }
     for (const std::string& s : stages) {
       csv << ",";
@@ -472,6 +485,33 @@ int Run(int argc, char** argv) {
               Num(100.0 * worse.either_share, "%.1f %%").c_str(), "-");
   std::printf("  (rotation worse %.1f %%, position worse %.1f %%)\n", 100.0 * worse.rotation_share,
               100.0 * worse.position_share);
+  // The error ellipses the answers reported (quality.errorEllipse), against their errors.
+  {
+    std::vector<double> localized, right;
+    std::vector<double> reported, actual;
+    for (const SceneOutcome& o : outcomes) {
+      if (!o.evaluated || o.status != "LOCALIZED") continue;
+      const double d2 = MahalanobisSquared(o.error_enu, o.covariance);
+      localized.push_back(d2);
+      if (o.position_m < 2.0) right.push_back(d2);
+      reported.push_back(EllipseFromCovariance(o.covariance).semi_major_m);
+      actual.push_back(o.position_m);
+    }
+    if (!localized.empty()) {
+      const std::array<double, 3> gauss = eval::GaussianEllipseShares();
+      std::printf("\nerror ellipses of the LOCALIZED answers | within 1 / 2 / 3 sigma\n");
+      const auto row = [](const char* what, const eval::EllipseCoverage& c) {
+        std::printf("  %-36s | %5.1f / %5.1f / %5.1f %%  (%zu)\n", what, 100.0 * c.share[0],
+                    100.0 * c.share[1], 100.0 * c.share[2], c.count);
+      };
+      row("all", eval::ComputeEllipseCoverage(localized));
+      row("the answers within 2 m", eval::ComputeEllipseCoverage(right));
+      std::printf("  %-36s | %5.1f / %5.1f / %5.1f %%\n", "a right ellipse", 100.0 * gauss[0],
+                  100.0 * gauss[1], 100.0 * gauss[2]);
+      std::printf("  reported horizontal accuracy median %.2f m; error median %.2f m\n",
+                  eval::Median(reported), eval::Median(actual));
+    }
+  }
   std::printf("\nstatus:");
   for (const auto& [status, n] : statuses) std::printf("  %s %zu", status.c_str(), n);
   std::printf("%s\n", errors > 0 ? "  (ERROR scenes count with the sensor pose)" : "");

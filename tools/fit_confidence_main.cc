@@ -10,17 +10,22 @@
 // (the table shows, per gate, what the answers would have been). Prints the weights as the C++
 // initialiser of TranslationConfidenceCalibration::weights.
 
+#include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <iostream>
+#include <limits>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <vector>
 
+#include "core/estimate/position_uncertainty.h"
 #include "core/estimate/translation_confidence.h"
 #include "tools/command_line.h"
 #include "tools/eval/csv_table.h"
+#include "tools/eval/eval_metrics.h"
 #include "tools/eval/logistic_regression.h"
 
 namespace citypose {
@@ -30,7 +35,21 @@ struct Sample {
   TranslationConfidenceFeatures features;
   double most_likely_m = 0.0;  // the most likely position's error
   double sensor_m = 0.0;       // the sensor position's error
+  // For the error ellipse (position_uncertainty.h), when the run wrote them: the most likely
+  // position's error vector (east, north) and eq. 10's curvature there.
+  bool has_ellipse_inputs = false;
+  Eigen::Vector2d most_likely_error = Eigen::Vector2d::Zero();
+  Eigen::Matrix2d curvature = Eigen::Matrix2d::Zero();
 };
+
+// A number from a CSV field; nullopt when empty or not a finite number.
+std::optional<double> Number(const std::string& field) {
+  if (field.empty()) return std::nullopt;
+  char* end = nullptr;
+  const double v = std::strtod(field.c_str(), &end);
+  if (end == nullptr || *end != '\0' || !std::isfinite(v)) return std::nullopt;
+  return v;
+}
 
 // The rows of one eval.csv that ran the translation stage.
 StatusOr<std::vector<Sample>> ReadSamples(const std::string& path) {
@@ -54,6 +73,12 @@ StatusOr<std::vector<Sample>> ReadSamples(const std::string& path) {
     }
     col.push_back(*c);
   }
+  // Older runs have no ellipse columns; the confidence fit does not need them.
+  std::vector<size_t> ellipse_col;
+  for (const char* name : {"most_likely_error_east_m", "most_likely_error_north_m", "curvatureEE",
+                           "curvatureEN", "curvatureNN"}) {
+    if (const std::optional<size_t> c = table->Column(name)) ellipse_col.push_back(*c);
+  }
   std::vector<Sample> samples;
   for (const std::vector<std::string>& row : table->rows) {
     double v[9];
@@ -75,6 +100,20 @@ StatusOr<std::vector<Sample>> ReadSamples(const std::string& path) {
     s.features.yaw_correction_deg = v[6];
     s.features.gain_over_sensor_per_column = v[7];
     s.features.sensor_accuracy_m = v[8];
+    if (ellipse_col.size() == 5) {
+      double e[5];
+      bool all = true;
+      for (size_t k = 0; k < 5 && all; ++k) {
+        const std::optional<double> x = Number(row[ellipse_col[k]]);
+        all = x.has_value();
+        e[k] = x.value_or(0.0);
+      }
+      if (all) {
+        s.has_ellipse_inputs = true;
+        s.most_likely_error = {e[0], e[1]};
+        s.curvature << e[2], e[3], e[3], e[4];
+      }
+    }
     samples.push_back(s);
   }
   return samples;
@@ -128,12 +167,52 @@ void PrintGateTable(const std::vector<Sample>& samples, const TranslationConfide
   }
 }
 
+// Mean Gaussian log-likelihood of the right answers' errors under their ellipses, up to a
+// constant: what the uncertainty calibration maximises.
+double EllipseLogLikelihood(const std::vector<const Sample*>& right,
+                            const PositionUncertaintyCalibration& c) {
+  double sum = 0.0;
+  for (const Sample* s : right) {
+    const Eigen::Matrix2d cov = PositionCovariance(s->curvature, s->features.sensor_accuracy_m, c);
+    sum += -0.5 * (std::log(cov.determinant()) + MahalanobisSquared(s->most_likely_error, cov));
+  }
+  return right.empty() ? 0.0 : sum / static_cast<double>(right.size());
+}
+
+// Coverage of the ellipses: of the right answers, and of the answers the gate lets through.
+void PrintEllipseTable(const std::vector<Sample>& samples,
+                       const TranslationConfidenceCalibration& confidence,
+                       const PositionUncertaintyCalibration& c, double within_m) {
+  std::vector<double> right, gated;
+  for (const Sample& s : samples) {
+    if (!s.has_ellipse_inputs) continue;
+    const Eigen::Matrix2d cov = PositionCovariance(s.curvature, s.features.sensor_accuracy_m, c);
+    const double d2 = MahalanobisSquared(s.most_likely_error, cov);
+    if (s.most_likely_m < within_m) right.push_back(d2);
+    if (confidence.Localizes(s.features)) gated.push_back(d2);
+  }
+  const std::array<double, 3> gauss = eval::GaussianEllipseShares();
+  std::printf(
+      "\n| error ellipses | scenes | within 1 sigma | 2 sigma | 3 sigma |\n"
+      "|---|---|---|---|---|\n");
+  const auto row = [](const char* what, const eval::EllipseCoverage& e) {
+    std::printf("| %s | %zu | %.1f %% | %.1f %% | %.1f %% |\n", what, e.count, 100.0 * e.share[0],
+                100.0 * e.share[1], 100.0 * e.share[2]);
+  };
+  row("most likely within --within-m", eval::ComputeEllipseCoverage(right));
+  row("localized at min_confidence", eval::ComputeEllipseCoverage(gated));
+  std::printf("| a right ellipse | | %.1f %% | %.1f %% | %.1f %% |\n", 100.0 * gauss[0],
+              100.0 * gauss[1], 100.0 * gauss[2]);
+}
+
 int Run(int argc, char** argv) {
   namespace po = boost::program_options;
   std::vector<std::string> csv_paths;
   double within_m = 2.0;
   eval::LogisticFitOptions fit_options;
   std::string weights_text;
+  std::string uncertainty_text;
+  double min_confidence = TranslationConfidenceCalibration().min_confidence;
   po::options_description desc("citypose-fit-confidence options");
   desc.add_options()("help,h", "this help")(
       "csv", po::value(&csv_paths)->multitoken()->required(),
@@ -142,7 +221,11 @@ int Run(int argc, char** argv) {
       "a most likely position this close to the truth counts as right")(
       "l2", po::value(&fit_options.l2)->default_value(0.01), "ridge penalty of the fit")(
       "weights", po::value(&weights_text),
-      "comma-separated weights to measure instead of fitting (as printed by a fit)");
+      "comma-separated weights to measure instead of fitting (as printed by a fit)")(
+      "uncertainty", po::value(&uncertainty_text),
+      "TEMPERATURE,FLOOR_M of the error ellipse to measure instead of fitting")(
+      "min-confidence", po::value(&min_confidence)->default_value(min_confidence),
+      "the gate whose answers the ellipse table checks");
   po::variables_map vm;
   if (std::optional<int> exit =
           tools::ParseCommandLine("citypose-fit-confidence", argc, argv, desc, &vm)) {
@@ -218,6 +301,50 @@ int Run(int argc, char** argv) {
   }
   std::printf("\n");
   PrintGateTable(samples, calibration, within_m);
+
+  // The error ellipse (position_uncertainty.h): temperature and floor by maximum likelihood of
+  // the right answers' errors, on a grid (two parameters, a smooth objective).
+  std::vector<const Sample*> right_answers;
+  for (const Sample& s : samples) {
+    if (s.has_ellipse_inputs && s.most_likely_m < within_m) right_answers.push_back(&s);
+  }
+  if (right_answers.size() < 10) {
+    std::printf(
+        "\nerror ellipse: %zu right answers with curvature columns, too few to fit or "
+        "measure (runs before the ellipse existed have none)\n",
+        right_answers.size());
+    return 0;
+  }
+  PositionUncertaintyCalibration uncertainty;
+  if (!uncertainty_text.empty()) {
+    double t = 0.0, f = -1.0;
+    std::string error;
+    if (std::sscanf(uncertainty_text.c_str(), "%lf,%lf", &t, &f) != 2 ||
+        !(uncertainty.temperature = t, uncertainty.floor_m = f, uncertainty.IsValid(&error))) {
+      std::cerr << "citypose-fit-confidence: --uncertainty needs TEMPERATURE,FLOOR_M (> 0, >= 0)\n";
+      return 2;
+    }
+  } else {
+    double best = -std::numeric_limits<double>::infinity();
+    for (int i = 0; i <= 80; ++i) {
+      for (int j = 0; j <= 40; ++j) {
+        PositionUncertaintyCalibration c;
+        c.temperature = std::pow(10.0, -1.0 + 0.0625 * i);  // 0.1 .. 1e4
+        c.floor_m = 0.025 * j;                              // 0 .. 1 m
+        const double ll = EllipseLogLikelihood(right_answers, c);
+        if (ll > best) {
+          best = ll;
+          uncertainty = c;
+        }
+      }
+    }
+    std::printf("\nerror ellipse fit on the %zu right answers: temperature %.4g, floor %.3f m\n",
+                right_answers.size(), uncertainty.temperature, uncertainty.floor_m);
+  }
+  std::printf("--uncertainty=%.4g,%.3f\n", uncertainty.temperature, uncertainty.floor_m);
+  TranslationConfidenceCalibration gated = calibration;
+  gated.min_confidence = min_confidence;
+  PrintEllipseTable(samples, gated, uncertainty, within_m);
   return 0;
 }
 

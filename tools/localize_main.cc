@@ -15,6 +15,7 @@
 // and whose photo NAME.jpg / NAME.png next to it is found when --image is not given.
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <boost/program_options.hpp>
 #include <chrono>
 #include <cmath>
@@ -25,6 +26,7 @@
 #include <iterator>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <numbers>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -36,6 +38,7 @@
 
 #include "core/base/status.h"
 #include "core/estimate/localize_types.h"
+#include "core/estimate/position_uncertainty.h"
 #include "core/geo/camera.h"
 #include "core/geo/local_frame.h"
 #include "core/synth/osm_scene_loader.h"
@@ -188,9 +191,13 @@ void Text(cv::Mat* img, const std::string& text, cv::Point at, double scale,
 
 // Top-down footprints round the two poses, north up, each pose as a dot and a view wedge: shows
 // which way the correction moved the camera, which the outlines alone hide.
+//
+// The estimate carries its 2-sigma error ellipse (quality.errorEllipse): a long ellipse along a
+// wall says the photo fixed the distance to it, not the position along it.
 void DrawMapInset(const SceneGeometry& geometry, const PinholeCamera& camera,
                   const CameraPose& sensor, const CameraPose& estimate,
-                  const std::optional<CameraPose>& unsure, cv::Mat* image) {
+                  const std::optional<CameraPose>& unsure, const ErrorEllipse& ellipse,
+                  cv::Mat* image) {
   const int size = std::max(120, std::min(image->cols, image->rows) / 3);
   const int margin = std::max(6, size / 30);
   const cv::Rect where(image->cols - size - margin, image->rows - size - margin, size, size);
@@ -237,6 +244,17 @@ void DrawMapInset(const SceneGeometry& geometry, const PinholeCamera& camera,
   };
   wedge(sensor, kSensorColour);
   if (unsure.has_value()) wedge(*unsure, kUnsureColour);
+  if (std::isfinite(ellipse.semi_major_m) && ellipse.semi_major_m > 0.0) {
+    // cv::ellipse angles are clockwise from the image x axis; the map's y axis points up.
+    const double h = ellipse.major_axis_heading_deg * std::numbers::pi / 180.0;
+    const double angle = std::atan2(-std::cos(h), std::sin(h)) * 180.0 / std::numbers::pi;
+    const auto px = [&](double m) {
+      return std::max(1, static_cast<int>(std::lround(2.0 * m * scale)));
+    };
+    cv::ellipse(inset, to_px(estimate.cam_in_world.head<2>()),
+                cv::Size(px(ellipse.semi_major_m), px(ellipse.semi_minor_m)), angle, 0.0, 360.0,
+                kEstimateColour, 1, cv::LINE_AA);
+  }
   wedge(estimate, kEstimateColour);
   const int bar = static_cast<int>(std::lround(20.0 * scale));
   cv::line(inset, {8, size - 10}, {8 + bar, size - 10}, kBlack, 2);
@@ -288,14 +306,16 @@ Status WriteOverlay(const std::string& path, const server::CityMapBackend& backe
       !s.ok()) {
     return s;
   }
-  DrawMapInset(*geometry, camera, sensor_pose, estimate_pose, unsure_pose, &out);
+  DrawMapInset(*geometry, camera, sensor_pose, estimate_pose, unsure_pose,
+               EllipseFromCovariance(result.position_covariance), &out);
 
   // Legend, scaled with the photo so it stays legible on 4000-pixel phone images.
   const double font = std::clamp(out.cols / 1600.0, 0.4, 1.6);
   const int line = static_cast<int>(std::lround(28 * font / 0.6));
-  char confidence[64];
-  std::snprintf(confidence, sizeof(confidence), "%s, confidence %.2f",
-                LocalizeStatusName(result.status), result.confidence);
+  char confidence[96];
+  std::snprintf(confidence, sizeof(confidence), "%s, confidence %.2f, +-%.1f m (1 sigma)",
+                LocalizeStatusName(result.status), result.confidence,
+                EllipseFromCovariance(result.position_covariance).semi_major_m);
   std::vector<std::pair<std::string, cv::Scalar>> rows = {
       {"sensor pose", kSensorColour}, {std::string("estimate: ") + confidence, kEstimateColour}};
   if (unsure_pose.has_value()) {

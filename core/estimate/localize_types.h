@@ -64,6 +64,10 @@ struct LocalizeResult {
   // 0..1: the translation stage's probability that its most likely position is within 2 m
   // (translation_confidence.h); 0 when it did not run.
   double confidence = 0.0;
+  // Covariance of `position` in the ENU plane at it (east, north; m^2): the translation stage's
+  // error ellipse (position_uncertainty.h) when LOCALIZED, otherwise the fix's own accuracy
+  // (LocalizerOptions::default_horizontal_accuracy_m and min_horizontal_accuracy_m) squared.
+  Eigen::Matrix2d position_covariance = Eigen::Matrix2d::Identity() * 100.0;
   // The translation stage's most likely pose, also when it was unsure and `position` is the
   // sensor's: evaluations measure how often the confidence gate rejects a right answer, and
   // overlays draw the guess the estimator did not dare to return.

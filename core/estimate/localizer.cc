@@ -148,6 +148,13 @@ StatusOr<LocalizeResult> Localize(const LocalizeQuery& query, const CityMap& map
   if (Status status = map.CheckCoverage(query.sensor.position); !status.ok()) return status;
 
   LocalizeResult result = SensorOnlyResult(query);
+  // The fix's accuracy as the estimator believes it: what an answer that keeps the sensor
+  // position reports, and what the translation stage weighs its offsets and ellipse by.
+  const double sensor_accuracy_m =
+      query.sensor.horizontal_accuracy_m.has_value()
+          ? std::max(*query.sensor.horizontal_accuracy_m, options.min_horizontal_accuracy_m)
+          : options.default_horizontal_accuracy_m;
+  result.position_covariance = sensor_accuracy_m * sensor_accuracy_m * Eigen::Matrix2d::Identity();
   StageClock clock(query, &result);
   // Every stage is tuned for photos of about 1024 px; a 12 MP phone photo would only cost more
   // (4032x3024: about 1 s instead of 0.1 s, and 0.5 GB) for the same pose. Larger photos are
@@ -233,10 +240,7 @@ StatusOr<LocalizeResult> Localize(const LocalizeQuery& query, const CityMap& map
   if (Status status = clock.CheckBudget("translation"); !status.ok()) return status;
   const auto budget = [&clock](const char* stage) { return clock.CheckBudget(stage); };
   TranslationOptions translation_options = options.translation;
-  translation_options.sensor_accuracy_m =
-      query.sensor.horizontal_accuracy_m.has_value()
-          ? std::max(*query.sensor.horizontal_accuracy_m, options.min_horizontal_accuracy_m)
-          : options.default_horizontal_accuracy_m;
+  translation_options.sensor_accuracy_m = sensor_accuracy_m;
   StatusOr<TranslationEstimate> translation = EstimateTranslation(
       image, *probability, camera, result.world_from_cam, query.sensor.height_above_ground_m,
       Eigen::Vector2d::Zero(), *local, translation_options, budget);
@@ -260,6 +264,7 @@ StatusOr<LocalizeResult> Localize(const LocalizeQuery& query, const CityMap& map
     // over < 30 m (~1e-5 deg): the rotation carries over unchanged.
     result.position = result.most_likely->position;
     result.world_from_cam = translation->world_from_cam;
+    result.position_covariance = translation->position_covariance;
   }
   return result;
 }

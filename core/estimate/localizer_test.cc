@@ -108,6 +108,19 @@ TEST(LocalizerTest, BlankPhotoKeepsTheSensorPoseAndSaysWhy) {
   EXPECT_EQ(result->timings_ms[0].first, "validate");
   EXPECT_EQ(result->timings_ms[1].first, "map");
   EXPECT_EQ(result->timings_ms[2].first, "lines");
+  // The position is the sensor's, as uncertain as the fix: the default 10 m without a reported
+  // accuracy, the reported one otherwise, never below min_horizontal_accuracy_m.
+  EXPECT_TRUE(result->position_covariance.isApprox(100.0 * Eigen::Matrix2d::Identity()));
+  LocalizerOptions options;
+  for (const auto& [reported, expected] : {std::pair{6.0, 6.0}, std::pair{0.5, 3.0}}) {
+    query.sensor.horizontal_accuracy_m = reported;
+    result = Localize(query, TestMap(), options);
+    ASSERT_TRUE(result.ok()) << result.status().ToString();
+    EXPECT_TRUE(
+        result->position_covariance.isApprox(expected * expected * Eigen::Matrix2d::Identity()))
+        << reported << " m reported:\n"
+        << result->position_covariance;
+  }
 }
 
 // A synthetic photo of a grid of vertical and horizontal bars seen with pitch and roll errors:

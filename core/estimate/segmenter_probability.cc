@@ -65,10 +65,22 @@ TranslationConfidenceCalibration PatchClassifierConfidenceCalibration() {
   return c;
 }
 
+PositionUncertaintyCalibration PatchClassifierUncertaintyCalibration() {
+  // citypose-fit-confidence on the same 350 renders: of the 272 most likely positions within
+  // 2 m, 61.8 / 86.4 / 93.8 % inside their 1 / 2 / 3-sigma ellipses (a Gaussian: 39.3 / 86.5
+  // / 98.9 %; the errors have heavier tails than a Gaussian). The temperature says eq. 10's
+  // curvature overstates the information by three and a half decades.
+  PositionUncertaintyCalibration c;
+  c.temperature = 3162.0;
+  c.floor_m = 0.275;
+  return c;
+}
+
 void UseSegmenter(std::shared_ptr<const Segmenter> segmenter, LocalizerOptions* options,
                   const SegmenterProbabilityOptions& probability_options) {
   if (segmenter != nullptr && segmenter->name() == "patch") {
     options->translation.confidence = PatchClassifierConfidenceCalibration();
+    options->translation.uncertainty = PatchClassifierUncertaintyCalibration();
     // Its wall feet are noisy (PoseScorerOptions::below_horizon_weight). 0.3 against 1.0 on
     // 100 Manhattan renders: 15/23/34 % within 1/2/4 m instead of 9/20/32 %; 60 Lower East
     // Side renders: 17/25/35 % instead of 8/18/28 %.

@@ -14,6 +14,7 @@
 
 #include "core/base/status.h"
 #include "core/estimate/localizer.h"
+#include "core/estimate/position_uncertainty.h"
 #include "core/estimate/translation.h"
 #include "core/vision/segmenter.h"
 
@@ -43,11 +44,13 @@ FacadeProbabilityProvider MakeSegmenterProbabilityProvider(
 // rendered scenes of maps no evaluation uses (models/README.md has the command and the fit).
 // Refit when the model is retrained.
 TranslationConfidenceCalibration PatchClassifierConfidenceCalibration();
+// Its error-ellipse calibration (position_uncertainty.h), from the same fit and the same rule.
+PositionUncertaintyCalibration PatchClassifierUncertaintyCalibration();
 
 // Configures `options` to run `segmenter` for the translation stage: the provider above, and
-// what is known of that kind of segmenter ("patch": the confidence calibration above and a
-// below-horizon weight of 0.3 for its noisy wall feet; others keep the options as they are). The
-// server, citypose-eval and the benchmarks all call this, so they answer alike.
+// what is known of that kind of segmenter ("patch": the confidence and ellipse calibrations above
+// and a below-horizon weight of 0.3 for its noisy wall feet; others keep the options as they are).
+// The server, citypose-eval and the benchmarks all call this, so they answer alike.
 void UseSegmenter(std::shared_ptr<const Segmenter> segmenter, LocalizerOptions* options,
                   const SegmenterProbabilityOptions& probability_options = {});
 

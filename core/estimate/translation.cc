@@ -109,6 +109,10 @@ bool TranslationOptions::IsValid(std::string* error) const {
   }
   if (!(map_radius_m > 0.0 && map_radius_m <= 2000.0)) return fail("map_radius_m in (0, 2000]");
   if (!confidence.IsValid(error)) return false;
+  if (!(uncertainty_step_m > 0.0 && uncertainty_step_m <= 5.0)) {
+    return fail("uncertainty_step_m in (0, 5]");
+  }
+  if (!uncertainty.IsValid(error)) return false;
   return true;
 }
 
@@ -158,6 +162,8 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   TranslationEstimate est;
   est.position = sensor_position;
   est.world_from_cam = world_from_cam;
+  est.position_covariance =
+      options.sensor_accuracy_m * options.sensor_accuracy_m * Eigen::Matrix2d::Identity();
 
   // 1. Upright view.
   Clock::time_point start = Clock::now();
@@ -498,6 +504,27 @@ StatusOr<TranslationEstimate> EstimateTranslation(
         true_world_from_upright * view->world_from_upright.transpose() * world_from_cam;
   }
   est.log_likelihood = winner.score;
+  // The error ellipse: eq. 10 on all scored columns on a 3x3 stencil round the winner, at its
+  // heading and tilt.
+  {
+    start = Clock::now();
+    LikelihoodStencil f;
+    const double h = options.uncertainty_step_m;
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) {
+        Scored c = winner;
+        c.position += h * Eigen::Vector2d(i - 1, j - 1);
+        f[i][j] = (i == 1 && j == 1) ? winner.score : score_on(scored_index, c, 1);
+      }
+    }
+    est.curvature = CurvatureFromStencil(f, h);
+    est.position_covariance =
+        PositionCovariance(est.curvature, options.sensor_accuracy_m, options.uncertainty);
+    est.counters["curvatureEE"] = est.curvature(0, 0);
+    est.counters["curvatureEN"] = est.curvature(0, 1);
+    est.counters["curvatureNN"] = est.curvature(1, 1);
+    est.timings_ms.emplace_back("uncertainty", MsSince(start));
+  }
   // The runner-up: the best hypothesis well away from the winner, over refined and screened
   // (screened scores are coarse estimates of the same sum, comparable by construction).
   double runner_up = -std::numeric_limits<double>::infinity();

@@ -33,6 +33,7 @@
 #include "core/base/status.h"
 #include "core/estimate/column_evidence.h"
 #include "core/estimate/pose_scorer.h"
+#include "core/estimate/position_uncertainty.h"
 #include "core/estimate/translation_confidence.h"
 #include "core/estimate/translation_hypotheses.h"
 #include "core/estimate/upright_rectification.h"
@@ -134,6 +135,12 @@ struct TranslationOptions {
   // The answer's quantities -> a confidence; depends on the p(façade) source (see
   // translation_confidence.h). The default is the label-image oracle's.
   TranslationConfidenceCalibration confidence;
+  // The answer's error ellipse (position_uncertainty.h): eq. 10 is sampled this far either side
+  // of the winner. Half a metre: well above the scale of the likelihood's column-discretisation
+  // ripples, well inside the refinement's basin. The calibration depends on the p(façade)
+  // source, like the confidence's.
+  double uncertainty_step_m = 1.0;
+  PositionUncertaintyCalibration uncertainty;
 
   bool IsValid(std::string* error) const;
 };
@@ -154,6 +161,10 @@ struct TranslationEstimate {
   // Share of the candidate columns within edge_agreement_tolerance of a model edge at the winner.
   double edge_agreement = 0.0;
   double confidence = 0.0;
+  // -H of eq. 10 at the winner in (east, north), nats per m^2 (position_uncertainty.h), and the
+  // covariance of `position` it gives (m^2); sensor_accuracy_m^2 I when nothing was scored.
+  Eigen::Matrix2d curvature = Eigen::Matrix2d::Zero();
+  Eigen::Matrix2d position_covariance = Eigen::Matrix2d::Identity();
   std::string message;
   std::vector<std::pair<std::string, double>> timings_ms;
   std::map<std::string, double> counters;  // candidateColumns, cornerCandidates, hypotheses...

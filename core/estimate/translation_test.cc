@@ -19,6 +19,7 @@
 #include "core/estimate/column_evidence.h"
 #include "core/estimate/localizer.h"
 #include "core/estimate/pose_scorer.h"
+#include "core/estimate/position_uncertainty.h"
 #include "core/estimate/segmenter_probability.h"
 #include "core/estimate/translation_from_two_corners.h"
 #include "core/estimate/translation_hypotheses.h"
@@ -386,6 +387,8 @@ TEST(TranslationTest, RecoversSeededPosesWithTheTrueRotation) {
     if (est->localized) {
       ++localized;
       EXPECT_LT(error, 1.0) << "scene " << k << " confident but wrong: " << est->message;
+      // A confident answer is pinned in both directions, far inside the fix's 10 m.
+      EXPECT_LT(EllipseFromCovariance(est->position_covariance).semi_major_m, 2.0) << "scene " << k;
     }
     EXPECT_LT(std::abs(RadToDeg(est->yaw_correction_rad)), 1.0) << "scene " << k;
     std::printf("scene %d: sensor %.1f m off, error %.2f m, %s\n", k,
@@ -426,6 +429,61 @@ TEST(TranslationTest, GridStartsFindThePoseWithoutCornerHypotheses) {
   std::printf("within 1 m: %d of %d with the grid, %d without\n", with_grid, kScenes, without_grid);
   EXPECT_GE(with_grid, kScenes / 2);
   EXPECT_LE(without_grid, 1);
+}
+
+// The error ellipse says what the photo decides: facing the middle of one long, uniform wall
+// 20 m away, the distance to the wall is fixed to centimetres and the position along it not at
+// all (no corner in view), so the ellipse is long along the wall (east-west), short across it,
+// and its long axis is bounded by the fix's accuracy.
+TEST(TranslationTest, ErrorEllipseIsLongAlongASingleWall) {
+  const LocalEnuFrame frame(kLat, kLon);
+  const std::vector<Building> wall = {
+      MakeBuilding(0, {{-300.0, 20.0}, {300.0, 20.0}, {300.0, 40.0}, {-300.0, 40.0}}, 15.0)};
+  StatusOr<std::shared_ptr<InMemoryTileSource>> source = InMemoryTileSource::Create(wall);
+  ASSERT_TRUE(source.ok()) << source.status().ToString();
+  StatusOr<CityMap> city = CityMap::Create(*source);
+  ASSERT_TRUE(city.ok()) << city.status().ToString();
+  StatusOr<SceneGeometry> geometry = SceneGeometry::Build(SceneModelFromBuildings(frame, wall));
+  ASSERT_TRUE(geometry.ok()) << geometry.status().ToString();
+
+  PinholeCamera camera;
+  camera.width = 640;
+  camera.height = 480;
+  camera.fx = camera.fy = 560.0;
+  camera.cx = 319.5;
+  camera.cy = 239.5;
+  CameraPose truth;
+  truth.world_from_cam = WorldFromCamFromHeadingPitchRoll({0.0, 0.0, 0.0});  // facing north
+  truth.cam_in_world = {0.0, 0.0, 1.6};
+  RenderOptions render;
+  render.photometric.enabled = false;
+  StatusOr<RenderedScene> r = RenderScene(*geometry, {}, truth, camera, render, nullptr, 5);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+
+  // The sensor 3 m east and 2 m south of the truth; the map in the sensor's frame.
+  const Eigen::Vector2d sensor_in_truth(3.0, -2.0);
+  StatusOr<LocalMap> local = city->QueryNeighbourhood(ToLatLon(sensor_in_truth), 400.0);
+  ASSERT_TRUE(local.ok()) << local.status().ToString();
+  const Eigen::Vector2d truth_in_local =
+      local->frame.EnuFromWgs84(ToLatLon(Eigen::Vector2d::Zero())).head<2>();
+  TranslationOptions options;
+  options.sensor_accuracy_m = 8.0;
+  StatusOr<TranslationEstimate> est =
+      EstimateTranslation(r->photo, FacadeProbabilityFromLabels(r->label), camera,
+                          truth.world_from_cam, 1.6, Eigen::Vector2d::Zero(), *local, options);
+  ASSERT_TRUE(est.ok()) << est.status().ToString();
+  const ErrorEllipse e = EllipseFromCovariance(est->position_covariance);
+  std::printf(
+      "one wall: answer %+.2f %+.2f m off (east, north), ellipse %.2f x %.2f m at %.1f "
+      "deg, %s\n",
+      est->position.x() - truth_in_local.x(), est->position.y() - truth_in_local.y(),
+      e.semi_major_m, e.semi_minor_m, e.major_axis_heading_deg, est->message.c_str());
+  EXPECT_LT(std::abs(est->position.y() - truth_in_local.y()), 0.3);  // the distance is seen
+  EXPECT_NEAR(e.major_axis_heading_deg, 90.0, 5.0);
+  EXPECT_LT(e.semi_minor_m, 0.6);
+  EXPECT_GT(e.semi_major_m, 4.0);
+  EXPECT_LE(e.semi_major_m, std::hypot(8.0, options.uncertainty.floor_m) + 1e-9);
+  EXPECT_EQ(est->counters.count("curvatureEE"), 1u);
 }
 
 // Restarts around the winner only ever replace it by a pose that scores better on all columns,

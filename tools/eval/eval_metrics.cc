@@ -55,6 +55,28 @@ double PositionErrorM(const LatLon& est, const LatLon& truth) {
   return GeodesicDistanceM(est, truth);
 }
 
+Eigen::Vector2d PositionErrorEnu(const LatLon& est, const LatLon& truth) {
+  return LocalEnuFrame(truth).EnuFromWgs84(est).head<2>();
+}
+
+std::array<double, 3> GaussianEllipseShares() {
+  return {1.0 - std::exp(-0.5), 1.0 - std::exp(-2.0), 1.0 - std::exp(-4.5)};
+}
+
+EllipseCoverage ComputeEllipseCoverage(const std::vector<double>& mahalanobis_sq) {
+  EllipseCoverage c;
+  c.count = mahalanobis_sq.size();
+  if (c.count == 0) return c;
+  for (int k = 1; k <= 3; ++k) {
+    const double r2 = k * k;
+    c.share[k - 1] = static_cast<double>(std::count_if(mahalanobis_sq.begin(), mahalanobis_sq.end(),
+                                                       [r2](double d) { return d <= r2; })) /
+                     c.count;
+  }
+  c.median_mahalanobis_sq = Median(mahalanobis_sq);
+  return c;
+}
+
 bool TableThresholds::IsValid(std::string* error) const {
   auto check = [&](const std::array<double, 3>& t, const char* what) {
     for (size_t i = 0; i < t.size(); ++i) {

@@ -33,6 +33,21 @@ double HeadingErrorDeg(const Eigen::Matrix3d& world_from_cam_est,
 // Horizontal (geodesic, WGS84) distance in metres; heights are ignored as in the paper, whose
 // camera height is fixed at 1.6 m.
 double PositionErrorM(const LatLon& est, const LatLon& truth);
+// The same error as a vector, estimate minus truth, (east, north) metres in the ENU frame at the
+// truth: what an error ellipse is checked against.
+Eigen::Vector2d PositionErrorEnu(const LatLon& est, const LatLon& truth);
+
+// How well error ellipses cover the errors they describe: the share of squared Mahalanobis
+// distances (MahalanobisSquared) inside the 1 / 2 / 3-sigma ellipse, which for right ellipses
+// is 39.3 / 86.5 / 98.9 % (chi-square, 2 degrees of freedom: 1 - exp(-k^2 / 2)).
+struct EllipseCoverage {
+  size_t count = 0;
+  std::array<double, 3> share{};
+  double median_mahalanobis_sq = 0.0;  // 1.386 for right ellipses
+};
+EllipseCoverage ComputeEllipseCoverage(const std::vector<double>& mahalanobis_sq);
+// The shares a right ellipse gives: 1 - exp(-k^2 / 2), k = 1, 2, 3.
+std::array<double, 3> GaussianEllipseShares();
 
 // The paper's thresholds: orientation < 1/2/3 degrees, position < 1/2/4 metres.
 struct TableThresholds {

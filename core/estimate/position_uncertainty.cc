@@ -1,0 +1,75 @@
+#include "core/estimate/position_uncertainty.h"
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/LU>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+
+namespace citypose {
+
+bool PositionUncertaintyCalibration::IsValid(std::string* error) const {
+  if (!(temperature > 0.0 && std::isfinite(temperature))) {
+    if (error != nullptr) *error = "uncertainty temperature must be > 0 and finite";
+    return false;
+  }
+  if (!(floor_m >= 0.0 && std::isfinite(floor_m))) {
+    if (error != nullptr) *error = "uncertainty floor_m must be >= 0 and finite";
+    return false;
+  }
+  return true;
+}
+
+Eigen::Matrix2d CurvatureFromStencil(const LikelihoodStencil& f, double h) {
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) {
+      if (!std::isfinite(f[i][j])) return Eigen::Matrix2d::Zero();
+    }
+  }
+  if (!(h > 0.0 && std::isfinite(h))) return Eigen::Matrix2d::Zero();
+  const double h2 = h * h;
+  const double hxx = (f[2][1] - 2.0 * f[1][1] + f[0][1]) / h2;
+  const double hyy = (f[1][2] - 2.0 * f[1][1] + f[1][0]) / h2;
+  const double hxy = (f[2][2] - f[2][0] - f[0][2] + f[0][0]) / (4.0 * h2);
+  Eigen::Matrix2d c;
+  c << -hxx, -hxy, -hxy, -hyy;
+  return c;
+}
+
+Eigen::Matrix2d PositionCovariance(const Eigen::Matrix2d& curvature, double sensor_accuracy_m,
+                                   const PositionUncertaintyCalibration& calibration) {
+  const double sensor =
+      std::isfinite(sensor_accuracy_m) && sensor_accuracy_m > 0.0 ? sensor_accuracy_m : 10.0;
+  Eigen::Matrix2d info = Eigen::Matrix2d::Identity() / (sensor * sensor);
+  if (curvature.allFinite()) {
+    const Eigen::Matrix2d sym = 0.5 * (curvature + curvature.transpose());
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(sym);
+    const Eigen::Vector2d lambda = eig.eigenvalues().cwiseMax(0.0) / calibration.temperature;
+    info += eig.eigenvectors() * lambda.asDiagonal() * eig.eigenvectors().transpose();
+  }
+  const double floor2 = calibration.floor_m * calibration.floor_m;
+  return info.inverse() + floor2 * Eigen::Matrix2d::Identity();
+}
+
+ErrorEllipse EllipseFromCovariance(const Eigen::Matrix2d& covariance) {
+  ErrorEllipse e;
+  if (!covariance.allFinite()) return e;
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(0.5 * (covariance + covariance.transpose()));
+  const Eigen::Vector2d lambda = eig.eigenvalues().cwiseMax(0.0);  // ascending
+  e.semi_major_m = std::sqrt(lambda(1));
+  e.semi_minor_m = std::sqrt(lambda(0));
+  const Eigen::Vector2d axis = eig.eigenvectors().col(1);  // (east, north)
+  double heading = std::atan2(axis.x(), axis.y()) * 180.0 / std::numbers::pi;
+  heading = std::fmod(heading + 360.0, 180.0);
+  e.major_axis_heading_deg = heading >= 180.0 ? 0.0 : heading;
+  return e;
+}
+
+double MahalanobisSquared(const Eigen::Vector2d& error, const Eigen::Matrix2d& covariance) {
+  const double det = covariance.determinant();
+  if (!(det > 0.0) || !error.allFinite()) return std::numeric_limits<double>::infinity();
+  return error.dot(covariance.inverse() * error);
+}
+
+}  // namespace citypose

@@ -1,0 +1,68 @@
+#pragma once
+
+// How far the translation stage's answer may be from the truth, as a 2D Gaussian in the ground
+// plane (ENU metres): the Laplace approximation of eq. 10 round the winner, tempered, combined
+// with the fix, plus a floor.
+//
+//   information  = max(0, -H) / temperature + I / sensor_accuracy^2
+//   covariance   = information^-1 + floor^2 I
+//
+// H is the Hessian of the log-likelihood in (east, north) at the winner (central differences,
+// TranslationOptions::uncertainty_step_m), with negative curvatures (a saddle, a ridge) clipped
+// to "no information". Why each term:
+//  - temperature: eq. 10 sums log p over pixels as if they were independent; neighbouring
+//    pixels share one classifier decision, so the raw curvature claims far more information
+//    than the photo holds. One factor per p(façade) source, fitted on rendered scenes
+//    (citypose-fit-confidence), makes the ellipses cover what they say.
+//  - the fix: a direction the photo does not constrain (along a single long wall) is as
+//    uncertain as the phone's own position, not infinitely so.
+//  - floor: what the likelihood cannot resolve at all (map and render geometry, the upright
+//    warp, the column spacing).
+//
+// The ellipse is local: it describes the error of a right answer. Whether the answer is the
+// right place at all is the confidence's job (translation_confidence.h).
+
+#include <Eigen/Core>
+#include <string>
+
+namespace citypose {
+
+struct PositionUncertaintyCalibration {
+  // Default: the label-image oracle's (tests and evaluations without a classifier); the patch
+  // classifier's is in segmenter_probability.cc. Both fitted by `citypose-fit-confidence` (the
+  // maximum-likelihood pair for the errors of the most likely positions within 2 m), on the
+  // 350 renders the confidence is fitted on (models/README.md). Oracle: of 307 such answers,
+  // 73.6 / 89.3 / 93.8 % inside their 1 / 2 / 3-sigma ellipses (a Gaussian: 39.3 / 86.5 /
+  // 98.9 %: the errors are heavier-tailed than a Gaussian).
+  double temperature = 866.0;
+  double floor_m = 0.25;
+
+  bool IsValid(std::string* error) const;
+};
+
+// Central-difference samples of the log-likelihood round the winner, step h metres:
+// f[dx + 1][dy + 1] = L(winner + h * (dx, dy)), dx, dy in {-1, 0, 1}.
+using LikelihoodStencil = double[3][3];
+
+// -H from the stencil (nats per m^2, symmetric). Non-finite samples give a zero matrix (no
+// information), never NaN.
+Eigen::Matrix2d CurvatureFromStencil(const LikelihoodStencil& f, double h);
+
+// The covariance above (m^2, ENU). `curvature` is -H; `sensor_accuracy_m` > 0.
+Eigen::Matrix2d PositionCovariance(const Eigen::Matrix2d& curvature, double sensor_accuracy_m,
+                                   const PositionUncertaintyCalibration& calibration);
+
+// The 1-sigma error ellipse of a covariance.
+struct ErrorEllipse {
+  double semi_major_m = 0.0;
+  double semi_minor_m = 0.0;
+  // Direction of the major axis, clockwise from north, in [0, 180).
+  double major_axis_heading_deg = 0.0;
+};
+ErrorEllipse EllipseFromCovariance(const Eigen::Matrix2d& covariance);
+
+// e^T covariance^-1 e: chi-square with 2 degrees of freedom when the ellipse is right
+// (within the 1 / 2 / 3-sigma ellipse: 39.3 / 86.5 / 98.9 % of the errors).
+double MahalanobisSquared(const Eigen::Vector2d& error, const Eigen::Matrix2d& covariance);
+
+}  // namespace citypose
