@@ -247,6 +247,19 @@ void ExpectLocalized(const std::optional<HttpReply>& reply, v1::LocalizeResponse
     EXPECT_EQ(response->correction().horizontal_m(), 0.0);
     EXPECT_NEAR(response->correction().rotation_deg(), 0.0, 1e-6);
   }
+  // Every answer says how far to trust its position: the semi-major axis of its ellipse.
+  const v1::ErrorEllipse& ellipse = response->quality().error_ellipse();
+  EXPECT_GT(response->quality().horizontal_accuracy_m(), 0.0);
+  EXPECT_DOUBLE_EQ(ellipse.semi_major_m(), response->quality().horizontal_accuracy_m());
+  EXPECT_LE(ellipse.semi_minor_m(), ellipse.semi_major_m());
+  EXPECT_GE(ellipse.major_axis_heading_deg(), 0.0);
+  EXPECT_LT(ellipse.major_axis_heading_deg(), 180.0);
+  if (response->quality().status() != v1::Quality::LOCALIZED) {
+    // The sensor position kept: as uncertain as the fix (the default 10 m without a reported
+    // accuracy, the reported one otherwise, never below 3 m).
+    EXPECT_NEAR(ellipse.semi_minor_m(), ellipse.semi_major_m(), 1e-3);
+    EXPECT_GE(ellipse.semi_major_m(), 3.0 - 1e-3);
+  }
 }
 
 void ExpectAllLocalized(std::vector<std::future<std::optional<HttpReply>>>* replies) {
