@@ -446,12 +446,7 @@ TEST(TranslationTest, ErrorEllipseIsLongAlongASingleWall) {
   StatusOr<SceneGeometry> geometry = SceneGeometry::Build(SceneModelFromBuildings(frame, wall));
   ASSERT_TRUE(geometry.ok()) << geometry.status().ToString();
 
-  PinholeCamera camera;
-  camera.width = 640;
-  camera.height = 480;
-  camera.fx = camera.fy = 560.0;
-  camera.cx = 319.5;
-  camera.cy = 239.5;
+  const PinholeCamera camera = PinholeCamera::FromHorizontalFov(640, 480, 60.0);
   CameraPose truth;
   truth.world_from_cam = WorldFromCamFromHeadingPitchRoll({0.0, 0.0, 0.0});  // facing north
   truth.cam_in_world = {0.0, 0.0, 1.6};
@@ -468,6 +463,9 @@ TEST(TranslationTest, ErrorEllipseIsLongAlongASingleWall) {
       local->frame.EnuFromWgs84(ToLatLon(Eigen::Vector2d::Zero())).head<2>();
   TranslationOptions options;
   options.sensor_accuracy_m = 8.0;
+  // Pitch against distance is a flat valley of one wall's likelihood (both move its top and
+  // foot rows); the test is about the ellipse, so the tilt stays the true one.
+  options.refine_tilt_step_deg = 0.0;
   StatusOr<TranslationEstimate> est =
       EstimateTranslation(r->photo, FacadeProbabilityFromLabels(r->label), camera,
                           truth.world_from_cam, 1.6, Eigen::Vector2d::Zero(), *local, options);

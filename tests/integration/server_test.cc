@@ -18,7 +18,6 @@
 #include "citypose/v1/localize.pb.h"
 #include "core/map/map_pack.h"
 #include "core/vision/patch_classifier_segmenter.h"
-#include "core/vision/patch_classifier_segmenter.h"
 #include "proto/localize_codec.h"
 #include "proto/map_file.h"
 #include "server/city_map_backend.h"
