@@ -519,12 +519,16 @@ std::string WriteLocalizeResponse(const LocalizeResult& result, const SensorPose
     quality["logLikelihood"] = Round(result.log_likelihood, 1e4);
   }
   if (!result.message.empty()) quality["message"] = result.message;
-  const ErrorEllipse ellipse = EllipseFromCovariance(result.position_covariance);
-  if (std::isfinite(ellipse.semi_major_m) && std::isfinite(ellipse.semi_minor_m)) {
+  // A covariance that is not finite (no caller of Localize() should produce one) leaves the
+  // fields out, which reads as 0, rather than claiming an accuracy.
+  if (result.position_covariance.allFinite()) {
+    const ErrorEllipse ellipse = EllipseFromCovariance(result.position_covariance);
+    double heading = Round(ellipse.major_axis_heading_deg, 1e2);
+    if (heading >= 180.0) heading -= 180.0;  // 179.996 rounds to 180: the same axis as 0
     quality["horizontalAccuracyM"] = Round(ellipse.semi_major_m, 1e3);
     quality["errorEllipse"] = {{"semiMajorM", Round(ellipse.semi_major_m, 1e3)},
                                {"semiMinorM", Round(ellipse.semi_minor_m, 1e3)},
-                               {"majorAxisHeadingDeg", Round(ellipse.major_axis_heading_deg, 1e2)}};
+                               {"majorAxisHeadingDeg", heading}};
   }
   body["quality"] = std::move(quality);
   if (extras.diagnostics) {

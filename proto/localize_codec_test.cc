@@ -3,8 +3,11 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <fstream>
+#include <limits>
 #include <nlohmann/json.hpp>
+#include <numbers>
 #include <sstream>
 
 #include "core/geo/rotation.h"
@@ -311,6 +314,17 @@ TEST(LocalizeCodecTest, WritesTheResponseShape) {
   EXPECT_DOUBLE_EQ(body["quality"]["errorEllipse"]["semiMajorM"].get<double>(), 6.0);
   EXPECT_DOUBLE_EQ(body["quality"]["errorEllipse"]["semiMinorM"].get<double>(), 2.0);
   EXPECT_DOUBLE_EQ(body["quality"]["errorEllipse"]["majorAxisHeadingDeg"].get<double>(), 90.0);
+  // A major axis a hair west of north rounds to 0, not to 180 (the range is [0, 180)).
+  const double a = 179.999 * std::numbers::pi / 180.0;
+  const Eigen::Vector2d axis(std::sin(a), std::cos(a));
+  result.position_covariance = 9.0 * axis * axis.transpose() + Eigen::Matrix2d::Identity();
+  json rounded = json::parse(WriteLocalizeResponse(result, sensor, extras));
+  EXPECT_DOUBLE_EQ(rounded["quality"]["errorEllipse"]["majorAxisHeadingDeg"].get<double>(), 0.0);
+  // A covariance that is not finite claims nothing.
+  result.position_covariance(0, 1) = std::nan("");
+  rounded = json::parse(WriteLocalizeResponse(result, sensor, extras));
+  EXPECT_FALSE(rounded["quality"].contains("horizontalAccuracyM"));
+  EXPECT_FALSE(rounded["quality"].contains("errorEllipse"));
   EXPECT_EQ(body["diagnostics"]["timingsMs"]["lines"], 25.0);
   EXPECT_EQ(body["diagnostics"]["timingsMs"]["total"], 30.0);
   EXPECT_EQ(body["diagnostics"]["lineSegments"], 400);

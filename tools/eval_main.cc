@@ -30,6 +30,7 @@
 #include <memory>
 #include <mutex>
 #include <opencv2/imgcodecs.hpp>
+#include <optional>
 #include <set>
 #include <string>
 #include <thread>
@@ -115,7 +116,7 @@ struct SceneOutcome {
   Eigen::Vector2d most_likely_error_enu = Eigen::Vector2d::Zero();  // estimate - truth, metres
   // The answer's error (estimate - truth, east/north metres) and the covariance it reported.
   Eigen::Vector2d error_enu = Eigen::Vector2d::Zero();
-  Eigen::Matrix2d covariance = Eigen::Matrix2d::Identity();
+  std::optional<Eigen::Matrix2d> covariance;  // none for ERROR scenes
   std::map<std::string, double> counters;
   std::vector<std::pair<std::string, double>> timings_ms;
   LatLon position;  // the estimate
@@ -273,10 +274,20 @@ bool WriteCsv(const std::string& path, const std::vector<SceneOutcome>& outcomes
           << Num(o.rotation_deg) << "," << Num(o.position_m) << "," << Num(o.confidence) << ","
           << Num(o.log_likelihood, "%.3f") << "," << Num(o.localize_ms, "%.2f") << "," << o.width
           << "," << o.height << "," << Num(o.most_likely_position_m) << "," << Num(o.vertical_deg)
-          << "," << Num(o.heading_deg) << "," << Num(o.most_likely_error_enu.x()) << ","
-          << Num(o.most_likely_error_enu.y()) << "," << Num(o.error_enu.x()) << ","
-          << Num(o.error_enu.y()) << "," << Num(o.covariance(0, 0), "%.6g") << ","
-          << Num(o.covariance(0, 1), "%.6g") << "," << Num(o.covariance(1, 1), "%.6g");
+          << "," << Num(o.heading_deg) << ",";
+      // Empty, not zeros, where there is nothing: no most likely pose, no covariance.
+      if (o.most_likely_position_m >= 0.0) {
+        csv << Num(o.most_likely_error_enu.x()) << "," << Num(o.most_likely_error_enu.y());
+      } else {
+        csv << ",";
+      }
+      csv << "," << Num(o.error_enu.x()) << "," << Num(o.error_enu.y()) << ",";
+      if (o.covariance.has_value()) {
+        csv << Num((*o.covariance)(0, 0), "%.6g") << "," << Num((*o.covariance)(0, 1), "%.6g")
+            << "," << Num((*o.covariance)(1, 1), "%.6g");
+      } else {
+        csv << ",,";
+      }
     } else {
       csv << ",,,,,,,,,,,,,,,,,,,";
     }
@@ -491,10 +502,11 @@ int Run(int argc, char** argv) {
     std::vector<double> reported, actual;
     for (const SceneOutcome& o : outcomes) {
       if (!o.evaluated || o.status != "LOCALIZED") continue;
-      const double d2 = MahalanobisSquared(o.error_enu, o.covariance);
+      if (!o.covariance.has_value()) continue;
+      const double d2 = MahalanobisSquared(o.error_enu, *o.covariance);
       localized.push_back(d2);
       if (o.position_m < 2.0) right.push_back(d2);
-      reported.push_back(EllipseFromCovariance(o.covariance).semi_major_m);
+      reported.push_back(EllipseFromCovariance(*o.covariance).semi_major_m);
       actual.push_back(o.position_m);
     }
     if (!localized.empty()) {

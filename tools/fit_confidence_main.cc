@@ -3,12 +3,18 @@
 //
 //   citypose-fit-confidence --csv RUN1/eval.csv RUN2/eval.csv [--within-m 2] [--l2 0.01]
 //   citypose-fit-confidence --csv VAL/eval.csv --weights=-1.2,0.97,1.2,-0.65,-0.8,-0.53,0.32
+//       [--uncertainty=3162,0.275] [--min-confidence 0.6]
 //
 // Each scene row gives the answer's quantities (the estimator's counters) and the error of its
 // most likely position, also when it was unsure; the label is "within --within-m of the truth".
 // Fit on scenes of maps the evaluations do not use; pick min_confidence on validation scenes
 // (the table shows, per gate, what the answers would have been). Prints the weights as the C++
 // initialiser of TranslationConfidenceCalibration::weights.
+//
+// Then the error ellipse (core/estimate/position_uncertainty.h): the temperature and floor that
+// make the errors of the most likely positions within 2 m likeliest under their ellipses, and
+// how often the ellipses hold those errors, also for the answers a gate (--min-confidence) lets
+// through. --uncertainty=T,F measures given values instead.
 
 #include <Eigen/LU>
 #include <algorithm>
@@ -167,6 +173,10 @@ void PrintGateTable(const std::vector<Sample>& samples, const TranslationConfide
   }
 }
 
+// The ellipse describes the error of a right answer (the confidence says whether it is one):
+// "right" for its fit is within 2 m, whatever --within-m the confidence is fitted with.
+constexpr double kEllipseWithinM = 2.0;
+
 // Mean Gaussian log-likelihood of the right answers' errors under their ellipses, up to a
 // constant: what the uncertainty calibration maximises.
 double EllipseLogLikelihood(const std::vector<const Sample*>& right,
@@ -182,13 +192,13 @@ double EllipseLogLikelihood(const std::vector<const Sample*>& right,
 // Coverage of the ellipses: of the right answers, and of the answers the gate lets through.
 void PrintEllipseTable(const std::vector<Sample>& samples,
                        const TranslationConfidenceCalibration& confidence,
-                       const PositionUncertaintyCalibration& c, double within_m) {
+                       const PositionUncertaintyCalibration& c) {
   std::vector<double> right, gated;
   for (const Sample& s : samples) {
     if (!s.has_ellipse_inputs) continue;
     const Eigen::Matrix2d cov = PositionCovariance(s.curvature, s.features.sensor_accuracy_m, c);
     const double d2 = MahalanobisSquared(s.most_likely_error, cov);
-    if (s.most_likely_m < within_m) right.push_back(d2);
+    if (s.most_likely_m < kEllipseWithinM) right.push_back(d2);
     if (confidence.Localizes(s.features)) gated.push_back(d2);
   }
   const std::array<double, 3> gauss = eval::GaussianEllipseShares();
@@ -199,7 +209,7 @@ void PrintEllipseTable(const std::vector<Sample>& samples,
     std::printf("| %s | %zu | %.1f %% | %.1f %% | %.1f %% |\n", what, e.count, 100.0 * e.share[0],
                 100.0 * e.share[1], 100.0 * e.share[2]);
   };
-  row("most likely within --within-m", eval::ComputeEllipseCoverage(right));
+  row("most likely within 2 m", eval::ComputeEllipseCoverage(right));
   row("localized at min_confidence", eval::ComputeEllipseCoverage(gated));
   std::printf("| a right ellipse | | %.1f %% | %.1f %% | %.1f %% |\n", 100.0 * gauss[0],
               100.0 * gauss[1], 100.0 * gauss[2]);
@@ -234,6 +244,21 @@ int Run(int argc, char** argv) {
   if (!(within_m > 0.0)) {
     std::cerr << "citypose-fit-confidence: --within-m must be > 0\n";
     return 2;
+  }
+  if (!(min_confidence >= 0.0 && min_confidence <= 1.0)) {
+    std::cerr << "citypose-fit-confidence: --min-confidence must be in [0, 1]\n";
+    return 2;
+  }
+  PositionUncertaintyCalibration uncertainty;
+  if (!uncertainty_text.empty()) {
+    double t = 0.0, f = -1.0;
+    char rest = 0;
+    std::string error;
+    if (std::sscanf(uncertainty_text.c_str(), "%lf,%lf%c", &t, &f, &rest) != 2 ||
+        !(uncertainty.temperature = t, uncertainty.floor_m = f, uncertainty.IsValid(&error))) {
+      std::cerr << "citypose-fit-confidence: --uncertainty needs TEMPERATURE,FLOOR_M (> 0, >= 0)\n";
+      return 2;
+    }
   }
   std::vector<Sample> samples;
   for (const std::string& path : csv_paths) {
@@ -306,7 +331,7 @@ int Run(int argc, char** argv) {
   // the right answers' errors, on a grid (two parameters, a smooth objective).
   std::vector<const Sample*> right_answers;
   for (const Sample& s : samples) {
-    if (s.has_ellipse_inputs && s.most_likely_m < within_m) right_answers.push_back(&s);
+    if (s.has_ellipse_inputs && s.most_likely_m < kEllipseWithinM) right_answers.push_back(&s);
   }
   if (right_answers.size() < 10) {
     std::printf(
@@ -315,16 +340,7 @@ int Run(int argc, char** argv) {
         right_answers.size());
     return 0;
   }
-  PositionUncertaintyCalibration uncertainty;
-  if (!uncertainty_text.empty()) {
-    double t = 0.0, f = -1.0;
-    std::string error;
-    if (std::sscanf(uncertainty_text.c_str(), "%lf,%lf", &t, &f) != 2 ||
-        !(uncertainty.temperature = t, uncertainty.floor_m = f, uncertainty.IsValid(&error))) {
-      std::cerr << "citypose-fit-confidence: --uncertainty needs TEMPERATURE,FLOOR_M (> 0, >= 0)\n";
-      return 2;
-    }
-  } else {
+  if (uncertainty_text.empty()) {
     double best = -std::numeric_limits<double>::infinity();
     for (int i = 0; i <= 80; ++i) {
       for (int j = 0; j <= 40; ++j) {
@@ -340,11 +356,17 @@ int Run(int argc, char** argv) {
     }
     std::printf("\nerror ellipse fit on the %zu right answers: temperature %.4g, floor %.3f m\n",
                 right_answers.size(), uncertainty.temperature, uncertainty.floor_m);
+    if (uncertainty.temperature <= 0.1 || uncertainty.temperature >= 1e4 ||
+        uncertainty.floor_m <= 0.0 || uncertainty.floor_m >= 1.0) {
+      std::printf(
+          "note: the fit is on the edge of the searched grid (temperature 0.1 .. 1e4, "
+          "floor 0 .. 1 m); the optimum may lie beyond it\n");
+    }
   }
   std::printf("--uncertainty=%.4g,%.3f\n", uncertainty.temperature, uncertainty.floor_m);
   TranslationConfidenceCalibration gated = calibration;
   gated.min_confidence = min_confidence;
-  PrintEllipseTable(samples, gated, uncertainty, within_m);
+  PrintEllipseTable(samples, gated, uncertainty);
   return 0;
 }
 

@@ -137,6 +137,18 @@ Status ValidateLocalizeQuery(const LocalizeQuery& query) {
   if (query.mode != EstimateMode::kPose && query.mode != EstimateMode::kOrientation) {
     return InvalidArgumentError("estimate mode is unknown");
   }
+  // They scale the confidence's offset term and the reported error ellipse: a NaN would reach
+  // both (std::max(NaN, floor) is NaN).
+  if (query.sensor.horizontal_accuracy_m.has_value() &&
+      !(std::isfinite(*query.sensor.horizontal_accuracy_m) &&
+        *query.sensor.horizontal_accuracy_m >= 0.0)) {
+    return InvalidArgumentError("sensor horizontal accuracy must be finite and >= 0");
+  }
+  if (query.sensor.heading_accuracy_deg.has_value() &&
+      !(std::isfinite(*query.sensor.heading_accuracy_deg) &&
+        *query.sensor.heading_accuracy_deg >= 0.0)) {
+    return InvalidArgumentError("sensor heading accuracy must be finite and >= 0");
+  }
   return Status::Ok();
 }
 

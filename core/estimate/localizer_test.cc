@@ -4,6 +4,7 @@
 
 #include <atomic>
 #include <cmath>
+#include <limits>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -78,6 +79,18 @@ TEST(LocalizerTest, RejectsBadIntrinsicsAndPose) {
   query = ValidQuery();
   query.sensor.position.lat = 95.0;
   EXPECT_EQ(ValidateLocalizeQuery(query).code(), StatusCode::kInvalidArgument);
+  // The accuracies scale the confidence and the error ellipse: NaN or negative is refused.
+  for (double bad : {std::nan(""), -1.0, std::numeric_limits<double>::infinity()}) {
+    query = ValidQuery();
+    query.sensor.horizontal_accuracy_m = bad;
+    EXPECT_EQ(ValidateLocalizeQuery(query).code(), StatusCode::kInvalidArgument) << bad;
+    query = ValidQuery();
+    query.sensor.heading_accuracy_deg = bad;
+    EXPECT_EQ(ValidateLocalizeQuery(query).code(), StatusCode::kInvalidArgument) << bad;
+  }
+  query = ValidQuery();
+  query.sensor.horizontal_accuracy_m = 0.0;  // the fix claims nothing: min_horizontal_accuracy_m
+  EXPECT_TRUE(ValidateLocalizeQuery(query).ok());
 }
 
 TEST(LocalizerTest, RejectsInvalidOptions) {

@@ -21,17 +21,23 @@ bool PositionUncertaintyCalibration::IsValid(std::string* error) const {
   return true;
 }
 
-Eigen::Matrix2d CurvatureFromStencil(const LikelihoodStencil& f, double h) {
+Eigen::Matrix2d CurvatureFromStencil(const LikelihoodStencil& samples, double h) {
+  if (!(h > 0.0 && std::isfinite(h)) || !std::isfinite(samples[1][1])) {
+    return Eigen::Matrix2d::Zero();
+  }
+  double f[3][3];
   for (int i = 0; i < 3; ++i) {
     for (int j = 0; j < 3; ++j) {
-      if (!std::isfinite(f[i][j])) return Eigen::Matrix2d::Zero();
+      f[i][j] = std::isfinite(samples[i][j])           ? samples[i][j]
+                : std::isfinite(samples[2 - i][2 - j]) ? samples[2 - i][2 - j]
+                                                       : std::numeric_limits<double>::quiet_NaN();
     }
   }
-  if (!(h > 0.0 && std::isfinite(h))) return Eigen::Matrix2d::Zero();
+  const auto finite_or_zero = [](double v) { return std::isfinite(v) ? v : 0.0; };
   const double h2 = h * h;
-  const double hxx = (f[2][1] - 2.0 * f[1][1] + f[0][1]) / h2;
-  const double hyy = (f[1][2] - 2.0 * f[1][1] + f[1][0]) / h2;
-  const double hxy = (f[2][2] - f[2][0] - f[0][2] + f[0][0]) / (4.0 * h2);
+  const double hxx = finite_or_zero((f[2][1] - 2.0 * f[1][1] + f[0][1]) / h2);
+  const double hyy = finite_or_zero((f[1][2] - 2.0 * f[1][1] + f[1][0]) / h2);
+  const double hxy = finite_or_zero((f[2][2] - f[2][0] - f[0][2] + f[0][0]) / (4.0 * h2));
   Eigen::Matrix2d c;
   c << -hxx, -hxy, -hxy, -hyy;
   return c;

@@ -9,7 +9,9 @@
 //
 // H is the Hessian of the log-likelihood in (east, north) at the winner (central differences,
 // TranslationOptions::uncertainty_step_m), with negative curvatures (a saddle, a ridge) clipped
-// to "no information". Why each term:
+// to "no information". It is taken at the winner's yaw and tilt, not over them: where the
+// position trades against the yaw it overstates the information, which the one fitted
+// temperature absorbs only on average. Why each term:
 //  - temperature: eq. 10 sums log p over pixels as if they were independent; neighbouring
 //    pixels share one classifier decision, so the raw curvature claims far more information
 //    than the photo holds. One factor per p(façade) source, fitted on rendered scenes
@@ -32,9 +34,9 @@ struct PositionUncertaintyCalibration {
   // classifier's is in segmenter_probability.cc. Both fitted by `citypose-fit-confidence` (the
   // maximum-likelihood pair for the errors of the most likely positions within 2 m), on the
   // 350 renders the confidence is fitted on (models/README.md). Oracle: of 307 such answers,
-  // 73.6 / 89.3 / 93.8 % inside their 1 / 2 / 3-sigma ellipses (a Gaussian: 39.3 / 86.5 /
+  // 74.6 / 89.3 / 94.5 % inside their 1 / 2 / 3-sigma ellipses (a Gaussian: 39.3 / 86.5 /
   // 98.9 %: the errors are heavier-tailed than a Gaussian).
-  double temperature = 866.0;
+  double temperature = 1000.0;
   double floor_m = 0.25;
 
   bool IsValid(std::string* error) const;
@@ -44,8 +46,11 @@ struct PositionUncertaintyCalibration {
 // f[dx + 1][dy + 1] = L(winner + h * (dx, dy)), dx, dy in {-1, 0, 1}.
 using LikelihoodStencil = double[3][3];
 
-// -H from the stencil (nats per m^2, symmetric). Non-finite samples give a zero matrix (no
-// information), never NaN.
+// -H from the stencil (nats per m^2, symmetric). A missing sample (NaN or infinite: a position
+// inside a building) is replaced by its mirror through the centre, which at a maximum (zero
+// gradient) leaves the second differences of a quadratic unchanged; when a sample and its
+// mirror are both missing, or the centre is, the directions they measure get no information
+// (zero), never NaN.
 Eigen::Matrix2d CurvatureFromStencil(const LikelihoodStencil& f, double h);
 
 // The covariance above (m^2, ENU). `curvature` is -H; `sensor_accuracy_m` > 0.

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/LU>
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <string>
@@ -29,15 +30,43 @@ TEST(PositionUncertaintyTest, CurvatureFromStencilIsExactForAQuadratic) {
   }
 }
 
-TEST(PositionUncertaintyTest, NonFiniteSamplesGiveNoInformation) {
-  LikelihoodStencil f = {{-1, -1, -1}, {-1, 0, -1}, {-1, -1, -1}};
-  EXPECT_GT(CurvatureFromStencil(f, 1.0).norm(), 0.0);
-  f[0][2] = -std::numeric_limits<double>::infinity();
-  EXPECT_EQ(CurvatureFromStencil(f, 1.0), Eigen::Matrix2d::Zero());
-  f[0][2] = std::nan("");
-  EXPECT_EQ(CurvatureFromStencil(f, 1.0), Eigen::Matrix2d::Zero());
-  f[0][2] = -1.0;
+// Samples inside a building are missing: each is replaced by its mirror through the centre,
+// exact for a quadratic with its maximum at the centre; with a sample and its mirror both
+// missing, only what they measure is lost.
+TEST(PositionUncertaintyTest, MissingSamplesAreMirroredOrGiveNoInformation) {
+  Eigen::Matrix2d a;
+  a << 30.0, 8.0, 8.0, 12.0;
+  LikelihoodStencil f;
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) {
+      const Eigen::Vector2d p(i - 1.0, j - 1.0);
+      f[i][j] = -50.0 - 0.5 * p.dot(a * p);  // maximum at the centre
+    }
+  }
+  const double nan = std::nan("");
+  LikelihoodStencil g;
+  std::copy(&f[0][0], &f[0][0] + 9, &g[0][0]);
+  g[2][1] = nan;                                       // east
+  g[0][0] = -std::numeric_limits<double>::infinity();  // south-west
+  EXPECT_NEAR((CurvatureFromStencil(g, 1.0) - a).norm(), 0.0, 1e-9);
+  // East and west both missing: no east-west information, north-south kept.
+  g[0][1] = nan;
+  Eigen::Matrix2d c = CurvatureFromStencil(g, 1.0);
+  EXPECT_EQ(c(0, 0), 0.0);
+  EXPECT_NEAR(c(1, 1), a(1, 1), 1e-9);
+  EXPECT_NEAR(c(0, 1), a(0, 1), 1e-9);  // the diagonals are still there (one mirrored)
+  // A diagonal and its mirror missing: no cross term.
+  std::copy(&f[0][0], &f[0][0] + 9, &g[0][0]);
+  g[2][2] = g[0][0] = nan;
+  c = CurvatureFromStencil(g, 1.0);
+  EXPECT_EQ(c(0, 1), 0.0);
+  EXPECT_NEAR(c(0, 0), a(0, 0), 1e-9);
+  // No centre or no step: nothing.
+  std::copy(&f[0][0], &f[0][0] + 9, &g[0][0]);
+  g[1][1] = nan;
+  EXPECT_EQ(CurvatureFromStencil(g, 1.0), Eigen::Matrix2d::Zero());
   EXPECT_EQ(CurvatureFromStencil(f, 0.0), Eigen::Matrix2d::Zero());
+  EXPECT_TRUE(CurvatureFromStencil(f, 1.0).allFinite());
 }
 
 TEST(PositionUncertaintyTest, CovarianceCombinesThePhotoTheFixAndTheFloor) {

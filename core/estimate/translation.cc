@@ -514,7 +514,12 @@ StatusOr<TranslationEstimate> EstimateTranslation(
       for (int j = 0; j < 3; ++j) {
         Scored c = winner;
         c.position += h * Eigen::Vector2d(i - 1, j - 1);
-        f[i][j] = (i == 1 && j == 1) ? winner.score : score_on(scored_index, c, 1);
+        // From inside a building the rays hit the inside of its walls: no likelihood of a
+        // camera there. Missing samples are mirrored (CurvatureFromStencil).
+        f[i][j] = (i == 1 && j == 1) ? winner.score
+                  : map.index.BuildingContaining(c.position).has_value()
+                      ? std::numeric_limits<double>::quiet_NaN()
+                      : score_on(scored_index, c, 1);
       }
     }
     est.curvature = CurvatureFromStencil(f, h);

@@ -136,9 +136,11 @@ struct TranslationOptions {
   // translation_confidence.h). The default is the label-image oracle's.
   TranslationConfidenceCalibration confidence;
   // The answer's error ellipse (position_uncertainty.h): eq. 10 is sampled this far either side
-  // of the winner. Half a metre: well above the scale of the likelihood's column-discretisation
-  // ripples, well inside the refinement's basin. The calibration depends on the p(façade)
-  // source, like the confidence's.
+  // of the winner (a sample inside a building is replaced by its mirror through the winner).
+  // 1 m gave the errors of the 272 right answers of the 350 fitting renders a higher likelihood
+  // under their ellipses than 0.25, 0.5 or 2 m: smaller steps see the likelihood's
+  // column-discretisation ripples, larger ones leave the peak. The calibration depends on the
+  // p(façade) source, like the confidence's.
   double uncertainty_step_m = 1.0;
   PositionUncertaintyCalibration uncertainty;
 
