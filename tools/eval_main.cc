@@ -102,6 +102,7 @@ struct SceneOutcome {
   int height = 0;
   double sensor_rotation_deg = 0.0;
   double sensor_position_m = 0.0;
+  Eigen::Vector2d sensor_error_enu = Eigen::Vector2d::Zero();  // sensor - truth, metres
   double rotation_deg = 0.0;
   double vertical_deg = 0.0;  // the rotation error's tilt part and heading part
   double heading_deg = 0.0;
@@ -172,6 +173,7 @@ SceneOutcome EvaluateScene(const std::string& dir, const std::string& name, cons
   out.sensor_rotation_deg =
       eval::RotationErrorDeg(scene->sensor.world_from_cam, scene->truth.world_from_cam);
   out.sensor_position_m = eval::PositionErrorM(scene->sensor.position, scene->truth.position);
+  out.sensor_error_enu = eval::PositionErrorEnu(scene->sensor.position, scene->truth.position);
 
   LocalizerOptions localizer = base_options;
   std::string note;
@@ -258,7 +260,7 @@ bool WriteCsv(const std::string& path, const std::vector<SceneOutcome>& outcomes
          "position_error_m,confidence,log_likelihood,localize_ms,width,height,"
          "most_likely_position_error_m,vertical_error_deg,heading_error_deg,"
          "most_likely_error_east_m,most_likely_error_north_m,error_east_m,error_north_m,"
-         "covariance_ee,covariance_en,covariance_nn";
+         "covariance_ee,covariance_en,covariance_nn,sensor_error_east_m,sensor_error_north_m";
   for (const std::string& s : stages) csv << "," << CsvField("ms_" + s);
   // One column per counter any scene reported (empty where a scene did not).
   std::set<std::string> counters;
@@ -288,8 +290,9 @@ bool WriteCsv(const std::string& path, const std::vector<SceneOutcome>& outcomes
       } else {
         csv << ",,";
       }
+      csv << "," << Num(o.sensor_error_enu.x()) << "," << Num(o.sensor_error_enu.y());
     } else {
-      csv << ",,,,,,,,,,,,,,,,,,,";
+      csv << ",,,,,,,,,,,,,,,,,,,,,";
     }
     for (const std::string& s : stages) {
       csv << ",";
