@@ -507,6 +507,7 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   // The error ellipse: eq. 10 on all scored columns on a 3x3 stencil round the winner, at its
   // heading and tilt.
   {
+    if (Status s = budget("uncertainty"); !s.ok()) return s;
     start = Clock::now();
     LikelihoodStencil f;
     const double h = options.uncertainty_step_m;
