@@ -20,6 +20,9 @@ const std::vector<double> kRequestBuckets = {0.001, 0.0025, 0.005, 0.01, 0.025, 
 const std::vector<double> kStageBuckets = {0.0001, 0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025,
                                            0.05,   0.1,    0.25,  0.5,    1.0,   2.5,  10.0};
 
+// Reported 1-sigma horizontal accuracy: from a confident answer's decimetres to a poor fix.
+const std::vector<double> kAccuracyBuckets = {0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0};
+
 std::string FormatValue(double v) {
   if (std::isnan(v)) return "NaN";
   if (std::isinf(v)) return v > 0 ? "+Inf" : "-Inf";
@@ -99,6 +102,15 @@ void Metrics::RecordStage(std::string_view stage, double seconds) {
   it->second.Observe(seconds);
 }
 
+void Metrics::RecordAnswer(std::string_view status, double horizontal_accuracy_m) {
+  if (!std::isfinite(horizontal_accuracy_m)) return;
+  std::lock_guard<std::mutex> lock(mutex_);
+  auto it = answers_.find(status);
+  if (it == answers_.end())
+    it = answers_.emplace(std::string(status), Histogram(kAccuracyBuckets)).first;
+  it->second.Observe(horizontal_accuracy_m);
+}
+
 void Metrics::RecordRejection(std::string_view reason) {
   std::lock_guard<std::mutex> lock(mutex_);
   ++rejections_[std::string(reason)];
@@ -151,6 +163,13 @@ std::string Metrics::Render(const MetricsSnapshot& s) const {
     for (const auto& [stage, histogram] : stages_) {
       histogram.Render("citypose_estimator_stage_duration_seconds",
                        "stage=\"" + EscapeLabel(stage) + "\"", &out);
+    }
+    Header(&out, "citypose_localize_horizontal_accuracy_meters", "histogram",
+           "The 1-sigma horizontal accuracy each localize answer reported "
+           "(quality.horizontalAccuracyM), by quality.status; _count is the status mix.");
+    for (const auto& [status, histogram] : answers_) {
+      histogram.Render("citypose_localize_horizontal_accuracy_meters",
+                       "status=\"" + EscapeLabel(status) + "\"", &out);
     }
     Header(&out, "citypose_rejected_requests_total", "counter",
            "Localize requests answered without running: 503 (queue_full, draining) or 504 "

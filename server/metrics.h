@@ -58,6 +58,11 @@ class Metrics {
   void RecordRequest(std::string_view route, std::string_view method, int code, double seconds);
   // One estimator stage (the names in LocalizeResult::timings_ms, plus "queue" and "decode").
   void RecordStage(std::string_view stage, double seconds);
+  // One 200 answer of /v1/localize: its quality.status ("LOCALIZED", ...) and the 1-sigma
+  // horizontal accuracy it reported. Why: the status mix and the accuracies over time are what
+  // says whether the estimator helps the clients it serves (a map or camera population where
+  // LOCALIZED falls, or its accuracy grows, shows here before anyone reads a log).
+  void RecordAnswer(std::string_view status, double horizontal_accuracy_m);
   void RecordRejection(std::string_view reason);  // "queue_full", "draining", "deadline_in_queue"
   void RecordConnection();
   void RecordRejectedConnection();  // over ServerOptions::max_connections
@@ -69,6 +74,7 @@ class Metrics {
   std::map<std::tuple<std::string, std::string, int>, uint64_t> requests_;
   std::map<std::string, Histogram, std::less<>> durations_;  // by route
   std::map<std::string, Histogram, std::less<>> stages_;     // by stage
+  std::map<std::string, Histogram, std::less<>> answers_;    // by quality.status
   std::map<std::string, uint64_t> rejections_;
   uint64_t connections_ = 0;
   uint64_t rejected_connections_ = 0;

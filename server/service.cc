@@ -4,6 +4,7 @@
 #include <cmath>
 #include <nlohmann/json.hpp>
 
+#include "core/estimate/position_uncertainty.h"
 #include "core/map/building.h"
 #include "proto/image_decode.h"
 #include "proto/localize_codec.h"
@@ -552,6 +553,8 @@ void Service::Localize(HttpRequest request, std::shared_ptr<std::atomic<bool>> c
     for (const auto& [stage, ms] : result->timings_ms) {
       if (std::isfinite(ms) && ms >= 0) metrics_->RecordStage(stage, ms / 1000.0);
     }
+    metrics_->RecordAnswer(LocalizeStatusName(result->status),
+                           EllipseFromCovariance(result->position_covariance).semi_major_m);
     wire::ResponseExtras extras;
     extras.diagnostics = job->data.return_diagnostics;
     extras.request_id = job->request_id;

@@ -348,6 +348,9 @@ TEST_F(ServerTest, HealthReadinessMetricsMapAndBuildings) {
   EXPECT_THAT(metrics->body,
               HasSubstr("citypose_estimator_stage_duration_seconds_count{stage=\"queue\"} 1"));
   EXPECT_THAT(metrics->body, HasSubstr("citypose_queue_depth 0"));
+  EXPECT_THAT(metrics->body,
+              HasSubstr("citypose_localize_horizontal_accuracy_meters_count{status=\"" +
+                        v1::Quality::Status_Name(response.quality().status()) + "\"} 1"));
   EXPECT_THAT(metrics->body, HasSubstr("citypose_tile_cache_misses_total"));
   EXPECT_THAT(metrics->body, HasSubstr("citypose_build_info{version=\"0.1.0\""));
   EXPECT_THAT(metrics->body, HasSubstr("citypose_workers 2"));
