@@ -21,6 +21,7 @@
 #include <cmath>
 #include <cstdio>
 #include <iostream>
+#include <iterator>
 #include <limits>
 #include <optional>
 #include <sstream>
@@ -48,13 +49,17 @@ struct Sample {
   Eigen::Matrix2d curvature = Eigen::Matrix2d::Zero();
 };
 
-// A number from a CSV field; nullopt when empty or not a finite number.
-std::optional<double> Number(const std::string& field) {
-  if (field.empty()) return std::nullopt;
-  char* end = nullptr;
-  const double v = std::strtod(field.c_str(), &end);
-  if (end == nullptr || *end != '\0' || !std::isfinite(v)) return std::nullopt;
-  return v;
+// The row's fields at `columns` as finite numbers into out[0..]; false when one is empty or not
+// a finite number (a scene without that stage).
+bool FiniteNumbers(const std::vector<std::string>& row, const std::vector<size_t>& columns,
+                   double* out) {
+  for (size_t k = 0; k < columns.size(); ++k) {
+    const std::string& field = row[columns[k]];
+    char* end = nullptr;
+    out[k] = std::strtod(field.c_str(), &end);
+    if (field.empty() || end == nullptr || *end != '\0' || !std::isfinite(out[k])) return false;
+  }
+  return true;
 }
 
 // The rows of one eval.csv that ran the translation stage.
@@ -87,15 +92,8 @@ StatusOr<std::vector<Sample>> ReadSamples(const std::string& path) {
   }
   std::vector<Sample> samples;
   for (const std::vector<std::string>& row : table->rows) {
-    double v[9];
-    bool ok = true;
-    for (size_t k = 0; k < col.size() && ok; ++k) {
-      const std::string& field = row[col[k]];
-      char* end = nullptr;
-      v[k] = field.empty() ? NAN : std::strtod(field.c_str(), &end);
-      ok = !field.empty() && end != nullptr && *end == '\0' && std::isfinite(v[k]);
-    }
-    if (!ok || v[0] < 0.0) continue;  // no translation stage in this scene
+    double v[std::size(needed)];
+    if (!FiniteNumbers(row, col, v) || v[0] < 0.0) continue;  // no translation stage here
     Sample s;
     s.most_likely_m = v[0];
     s.sensor_m = v[1];
@@ -106,19 +104,11 @@ StatusOr<std::vector<Sample>> ReadSamples(const std::string& path) {
     s.features.yaw_correction_deg = v[6];
     s.features.gain_over_sensor_per_column = v[7];
     s.features.sensor_accuracy_m = v[8];
-    if (ellipse_col.size() == 5) {
-      double e[5];
-      bool all = true;
-      for (size_t k = 0; k < 5 && all; ++k) {
-        const std::optional<double> x = Number(row[ellipse_col[k]]);
-        all = x.has_value();
-        e[k] = x.value_or(0.0);
-      }
-      if (all) {
-        s.has_ellipse_inputs = true;
-        s.most_likely_error = {e[0], e[1]};
-        s.curvature << e[2], e[3], e[3], e[4];
-      }
+    double e[5];
+    if (ellipse_col.size() == 5 && FiniteNumbers(row, ellipse_col, e)) {
+      s.has_ellipse_inputs = true;
+      s.most_likely_error = {e[0], e[1]};
+      s.curvature << e[2], e[3], e[3], e[4];
     }
     samples.push_back(s);
   }

@@ -66,9 +66,9 @@ ErrorEllipse EllipseFromCovariance(const Eigen::Matrix2d& covariance) {
   e.semi_major_m = std::sqrt(lambda(1));
   e.semi_minor_m = std::sqrt(lambda(0));
   const Eigen::Vector2d axis = eig.eigenvectors().col(1);  // (east, north)
-  double heading = std::atan2(axis.x(), axis.y()) * 180.0 / std::numbers::pi;
-  heading = std::fmod(heading + 360.0, 180.0);
-  e.major_axis_heading_deg = heading >= 180.0 ? 0.0 : heading;
+  // atan2 is in [-180, 180]; fmod of [0, 540] by 180 is in [0, 180).
+  e.major_axis_heading_deg =
+      std::fmod(std::atan2(axis.x(), axis.y()) * 180.0 / std::numbers::pi + 360.0, 180.0);
   return e;
 }
 
