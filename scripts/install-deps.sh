@@ -11,7 +11,7 @@ PKGS=(
   libopencv-dev libeigen3-dev libgeographiclib-dev
   libboost-dev libboost-program-options-dev
   nlohmann-json3-dev libosmium2-dev libprotobuf-dev protobuf-compiler
-  libexpat1-dev zlib1g-dev libbz2-dev
+  libexpat1-dev zlib1g-dev libbz2-dev libexif-dev
   osmium-tool curl jq
 )
 missing=()

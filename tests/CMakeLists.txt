@@ -21,8 +21,9 @@ target_link_libraries(integration_server_process_test PRIVATE citypose_test_http
                       GTest::gtest GTest::gtest_main GTest::gmock)
 target_compile_definitions(integration_server_process_test PRIVATE
   CITYPOSE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-  CITYPOSE_SERVER_BINARY="$<TARGET_FILE:citypose-server>")
-add_dependencies(integration_server_process_test citypose-server)
+  CITYPOSE_SERVER_BINARY="$<TARGET_FILE:citypose-server>"
+  CITYPOSE_CLIENT_BINARY="$<TARGET_FILE:citypose-client>")
+add_dependencies(integration_server_process_test citypose-server citypose-client)
 citypose_set_warnings(integration_server_process_test)
 gtest_discover_tests(integration_server_process_test TEST_PREFIX "integration/server_process_test."
                      DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 180)

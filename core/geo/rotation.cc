@@ -55,6 +55,16 @@ HeadingPitchRoll HeadingPitchRollFromWorldFromCam(const Eigen::Matrix3d& world_f
   return hpr;
 }
 
+bool PitchRollFromDownInCam(const Eigen::Vector3d& down_in_cam, double* pitch_deg,
+                            double* roll_deg) {
+  const double norm = down_in_cam.norm();
+  if (!std::isfinite(norm) || norm < 1e-12) return false;
+  const Eigen::Vector3d d = down_in_cam / norm;
+  *pitch_deg = RadToDeg(std::asin(std::clamp(-d.z(), -1.0, 1.0)));
+  *roll_deg = WrapDeg180(RadToDeg(std::atan2(d.x(), d.y())));
+  return true;
+}
+
 QuaternionWxyz QuaternionFromRotation(const Eigen::Matrix3d& rotation) {
   Eigen::Quaterniond q(rotation);
   q.normalize();

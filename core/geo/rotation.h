@@ -45,6 +45,14 @@ Eigen::Matrix3d WorldFromCamFromHeadingPitchRoll(const HeadingPitchRoll& hpr);
 // rotation about the vertical goes to roll, so the round trip of the matrix stays exact.
 HeadingPitchRoll HeadingPitchRollFromWorldFromCam(const Eigen::Matrix3d& world_from_cam);
 
+// Pitch and roll (degrees, as above) of a camera from the direction of gravity in its own axes
+// (x right, y down, z forward), which is what an accelerometer at rest measures. From
+// world_from_cam above, down_in_cam = cam_from_world * (0, 0, -1) = (sin r cos p, cos r cos p,
+// -sin p), so pitch = asin(-z) and roll = atan2(x, y) of the normalised vector. Heading is not
+// observable from gravity. False (outputs untouched) for a zero or non-finite vector.
+bool PitchRollFromDownInCam(const Eigen::Vector3d& down_in_cam, double* pitch_deg,
+                            double* roll_deg);
+
 QuaternionWxyz QuaternionFromRotation(const Eigen::Matrix3d& rotation);
 // Normalises the quaternion first; returns false (and leaves *rotation alone) when its norm is
 // zero or not finite.

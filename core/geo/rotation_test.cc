@@ -61,6 +61,36 @@ TEST(HeadingPitchRoll, StraightUpKeepsTheMatrix) {
   EXPECT_LT(RotationAngleBetweenDeg(r, back), 1e-6);
 }
 
+TEST(PitchRollFromDownInCam, RecoversPitchAndRollOfAnyRotationWhateverTheScale) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> heading(0, 360), pitch(-89, 89), roll(-179, 179);
+  for (int i = 0; i < 1000; ++i) {
+    const HeadingPitchRoll in{heading(rng), pitch(rng), roll(rng)};
+    const Eigen::Matrix3d world_from_cam = WorldFromCamFromHeadingPitchRoll(in);
+    // An accelerometer reads gravity in g, so the scale is arbitrary.
+    const Eigen::Vector3d down_in_cam = world_from_cam.transpose() * Eigen::Vector3d(0, 0, -9.81);
+    double p = 0, r = 0;
+    ASSERT_TRUE(PitchRollFromDownInCam(down_in_cam, &p, &r));
+    EXPECT_NEAR(p, in.pitch_deg, 1e-9);
+    EXPECT_NEAR(WrapDeg180(r - in.roll_deg), 0.0, 1e-9);
+  }
+  double p = 0, r = 0;
+  ASSERT_TRUE(PitchRollFromDownInCam({0, 1, 0}, &p, &r));  // level: gravity is image-down
+  EXPECT_DOUBLE_EQ(p, 0.0);
+  EXPECT_DOUBLE_EQ(r, 0.0);
+  ASSERT_TRUE(PitchRollFromDownInCam({0, 0.8, -0.6}, &p, &r));  // looking up: gravity backwards
+  EXPECT_NEAR(p, 36.8699, 1e-4);
+}
+
+TEST(PitchRollFromDownInCam, RejectsZeroAndNaN) {
+  double p = 5, r = 6;
+  EXPECT_FALSE(PitchRollFromDownInCam(Eigen::Vector3d::Zero(), &p, &r));
+  EXPECT_FALSE(PitchRollFromDownInCam({std::nan(""), 1, 0}, &p, &r));
+  EXPECT_FALSE(PitchRollFromDownInCam({INFINITY, 1, 0}, &p, &r));
+  EXPECT_EQ(p, 5);
+  EXPECT_EQ(r, 6);
+}
+
 TEST(Quaternion, RoundTripsAndNamesFieldsNotPositions) {
   std::mt19937 rng(11);
   std::uniform_real_distribution<double> angle(-180, 180);

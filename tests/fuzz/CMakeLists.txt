@@ -14,3 +14,4 @@ citypose_add_fuzzer(citypose-fuzz-localize-request localize_request_fuzzer.cc ci
 citypose_add_fuzzer(citypose-fuzz-image-header image_header_fuzzer.cc citypose_proto)
 citypose_add_fuzzer(citypose-fuzz-multipart multipart_fuzzer.cc citypose_server_core)
 citypose_add_fuzzer(citypose-fuzz-tile-decode tile_decode_fuzzer.cc citypose_map)
+citypose_add_fuzzer(citypose-fuzz-photo-metadata photo_metadata_fuzzer.cc citypose_client)

@@ -1,8 +1,8 @@
 // citypose-server as a real process on an ephemeral port: the README's curl examples (run
 // verbatim apart from the port), and SIGTERM / SIGINT draining to exit status 0.
 
-#include <google/protobuf/util/json_util.h>
 #include <gmock/gmock.h>
+#include <google/protobuf/util/json_util.h>
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/wait.h>
@@ -18,6 +18,7 @@
 #include <thread>
 
 #include "citypose/v1/localize.pb.h"
+#include "client/exif_test_writer.h"
 #include "proto/localize_codec.h"
 #include "tests/integration/http_client.h"
 #include "tests/integration/test_city.h"
@@ -46,8 +47,9 @@ class ServerProcess {
     WriteTestCityOsm(map_);
     const std::string port_file = (dir_ / "port").string();
     fs::remove(port_file);
-    std::vector<std::string> args = {CITYPOSE_SERVER_BINARY, "--map", map_, "--port", "0",
-                                     "--listen", "127.0.0.1", "--port-file", port_file};
+    std::vector<std::string> args = {
+        CITYPOSE_SERVER_BINARY, "--map",  map_, "--port", "0", "--listen", "127.0.0.1",
+        "--port-file",          port_file};
     args.insert(args.end(), extra_args.begin(), extra_args.end());
     log_ = (dir_ / "server.log").string();
     pid_ = fork();
@@ -141,44 +143,53 @@ TEST(ServerProcessTest, ReadmeCurlExamples) {
 
   // JSON with a base64 image.
   EXPECT_EQ(Shell(cd + "curl -s" + status +
-                "-H 'Content-Type: application/json' "
-                "--data-binary @proto/examples/localize_request.json " + base + "/v1/localize"),
-            "200") << ReadFile(out);
+                  "-H 'Content-Type: application/json' "
+                  "--data-binary @proto/examples/localize_request.json " +
+                  base + "/v1/localize"),
+            "200")
+      << ReadFile(out);
   v1::LocalizeResponse response;
   EXPECT_TRUE(ParsesAs(ReadFile(out), &response));
   EXPECT_NE(response.quality().status(), v1::Quality::STATUS_UNSPECIFIED);
 
   // The quaternion + field-of-view example, on the alias.
   EXPECT_EQ(Shell(cd + "curl -s" + status +
-                "-H 'Content-Type: application/json' "
-                "--data-binary @proto/examples/localize_request_quaternion.json " + base + "/localize"),
-            "200") << ReadFile(out);
+                  "-H 'Content-Type: application/json' "
+                  "--data-binary @proto/examples/localize_request_quaternion.json " +
+                  base + "/localize"),
+            "200")
+      << ReadFile(out);
   EXPECT_TRUE(ParsesAs(ReadFile(out), &response));
 
   // multipart/form-data: the request JSON and the image file as two parts.
   EXPECT_EQ(Shell(cd + "curl -s" + status +
-                "-F request=@proto/examples/localize_request_multipart_part.json "
-                "-F image=@proto/examples/photo.png " + base + "/v1/localize"),
-            "200") << ReadFile(out);
+                  "-F request=@proto/examples/localize_request_multipart_part.json "
+                  "-F image=@proto/examples/photo.png " +
+                  base + "/v1/localize"),
+            "200")
+      << ReadFile(out);
   EXPECT_TRUE(ParsesAs(ReadFile(out), &response));
 
   // A real-sized JPEG through multipart, with Expect: 100-continue (curl sends it for large
   // bodies) and a caller-chosen request id.
   const std::string photo = (server.dir() / "photo.jpg").string();
-  {
-    std::ofstream(photo, std::ios::binary) << TestPhoto(1280, 960, ".jpg");
-  }
+  { std::ofstream(photo, std::ios::binary) << TestPhoto(1280, 960, ".jpg"); }
   const std::string headers = (server.dir() / "headers.txt").string();
-  EXPECT_EQ(Shell(cd + "curl -s -D " + headers + status + "-H 'X-Request-Id: readme-1' "
-                "-F request=@proto/examples/localize_request_multipart_part.json "
-                "-F image=@" + photo + " " + base + "/v1/localize"),
-            "200") << ReadFile(out);
+  EXPECT_EQ(Shell(cd + "curl -s -D " + headers + status +
+                  "-H 'X-Request-Id: readme-1' "
+                  "-F request=@proto/examples/localize_request_multipart_part.json "
+                  "-F image=@" +
+                  photo + " " + base + "/v1/localize"),
+            "200")
+      << ReadFile(out);
   EXPECT_TRUE(ParsesAs(ReadFile(out), &response));
   EXPECT_THAT(ReadFile(headers), HasSubstr("X-Request-Id: readme-1"));
 
   // Errors keep their shape over curl too.
-  EXPECT_EQ(Shell(cd + "curl -s" + status + "-H 'Content-Type: application/json' "
-                "--data-binary '{\"sensor\": {\"latitude\": 91}}' " + base + "/v1/localize"),
+  EXPECT_EQ(Shell(cd + "curl -s" + status +
+                  "-H 'Content-Type: application/json' "
+                  "--data-binary '{\"sensor\": {\"latitude\": 91}}' " +
+                  base + "/v1/localize"),
             "400");
   v1::ErrorResponse error;
   EXPECT_TRUE(ParsesAs(ReadFile(out), &error));
@@ -203,8 +214,8 @@ TEST(ServerProcessTest, ReadmeCurlExamples) {
 TEST(ServerProcessTest, SigtermDrainsTheRequestInFlightAndExitsZero) {
   ServerProcess server;
   ASSERT_TRUE(server.Start({"--workers", "1", "--drain-seconds", "20"})) << server.log();
-  nlohmann::json request = nlohmann::json::parse(
-      ReadFile(fs::path(CITYPOSE_SOURCE_DIR) / "proto/examples/localize_request_multipart_part.json"));
+  nlohmann::json request = nlohmann::json::parse(ReadFile(
+      fs::path(CITYPOSE_SOURCE_DIR) / "proto/examples/localize_request_multipart_part.json"));
   request["image"] = wire::EncodeBase64(TestPhoto(640, 480, ".jpg"));
   const std::string body = request.dump();
 
@@ -212,9 +223,8 @@ TEST(ServerProcessTest, SigtermDrainsTheRequestInFlightAndExitsZero) {
   // when the signal came, so it is finished, not dropped.
   HttpConnection connection;
   ASSERT_TRUE(connection.Connect(server.port()));
-  ASSERT_TRUE(connection.Send(BuildRequest("POST", "/v1/localize",
-                                           {{"Content-Type", "application/json"}}, "",
-                                           body.size())));
+  ASSERT_TRUE(connection.Send(BuildRequest(
+      "POST", "/v1/localize", {{"Content-Type", "application/json"}}, "", body.size())));
   ASSERT_TRUE(connection.Send(body.substr(0, body.size() / 3)));
   std::this_thread::sleep_for(300ms);
   auto stopped = std::async(std::launch::async, [&] { return server.Stop(SIGTERM); });
@@ -240,6 +250,72 @@ TEST(ServerProcessTest, SigintWhenIdleExitsZeroAndBadFlagsDoNot) {
 
   ServerProcess missing_map;
   EXPECT_FALSE(missing_map.Start({"--map", "/nonexistent/city.osm"}));
+}
+
+// citypose-client, the binary, against the real server: a phone photo whose EXIF holds the
+// sensor pose (written by hand in the EXIF layout, as a phone would), with an API key.
+TEST(ServerProcessTest, CityposeClientSendsAPhotoWithItsExifPose) {
+  const fs::path dir =
+      fs::path(::testing::TempDir()) / ("citypose_client_" + std::to_string(getpid()));
+  fs::create_directories(dir);
+  const std::string keys = (dir / "keys.txt").string();
+  std::ofstream(keys) << "client-test-key\n";
+  ServerProcess server;
+  ASSERT_TRUE(server.Start({"--workers", "1", "--io-threads", "1", "--api-keys", keys}))
+      << server.log();
+  const std::string url = "http://127.0.0.1:" + std::to_string(server.port());
+  using namespace client::testing_exif;
+  const std::string description =
+      R"({"MAPCompassHeading":{"TrueHeading":130.0,"AccuracyDegrees":15},)"
+      R"("MAPAccelerometerVector":{"x":0.0,"y":-0.996,"z":0.087}})";  // portrait, 5 deg up
+  const std::string photo = (dir / "phone.jpg").string();
+  std::ofstream(photo, std::ios::binary) << JpegWithExif(
+      TestPhoto(768, 1024, ".jpg"),
+      {Ascii(kIfdGps, 0x0001, "N"), Rationals(kIfdGps, 0x0002, {{47, 1}, {0, 1}, {0, 1}}),
+       Ascii(kIfdGps, 0x0003, "E"), Rationals(kIfdGps, 0x0004, {{8, 1}, {0, 1}, {0, 1}}),
+       Short(kIfdExif, 0xa405, 28), Ascii(kIfd0, 0x010e, description)});
+  const std::string out = (dir / "answer.json").string();
+  const std::string client = CITYPOSE_CLIENT_BINARY;
+  auto run = [&](const std::string& args) {
+    return WEXITSTATUS(
+        std::system((client + " " + args + " 2>" + (dir / "stderr.txt").string()).c_str()));
+  };
+
+  EXPECT_EQ(run(photo + " --server " + url +
+                " --api-key client-test-key --request-id client-1"
+                " --out " +
+                out),
+            0)
+      << ReadFile(dir / "stderr.txt") << server.log();
+  v1::LocalizeResponse response;
+  ASSERT_TRUE(ParsesAs(ReadFile(out), &response));
+  EXPECT_NEAR(response.sensor_pose().latitude(), 47.0, 1e-9);
+  EXPECT_NEAR(response.sensor_pose().longitude(), 8.0, 1e-9);
+  EXPECT_NEAR(response.sensor_pose().orientation().heading_deg(), 130.0, 1e-6);
+  EXPECT_NEAR(response.sensor_pose().orientation().pitch_deg(), 5.0, 0.05);
+  EXPECT_NE(response.quality().status(), v1::Quality::STATUS_UNSPECIFIED);
+  // The one-line summary names the status.
+  EXPECT_THAT(ReadFile(dir / "stderr.txt"),
+              ::testing::ContainsRegex("(LOCALIZED|ORIENTATION_ONLY|SENSOR_ONLY) \\(confidence"));
+
+  // The server's refusal is exit 1 with its message; no server is exit 3; a photo that says
+  // nothing about its pose is exit 2 before anything is sent.
+  EXPECT_EQ(run(photo + " --server " + url + " --out " + out), 1);
+  EXPECT_THAT(ReadFile(dir / "stderr.txt"), HasSubstr("HTTP 401"));
+  EXPECT_EQ(run(photo + " --server http://127.0.0.1:1 --timeout-ms 2000"), 3);
+  const std::string bare = (dir / "bare.jpg").string();
+  std::ofstream(bare, std::ios::binary) << TestPhoto(640, 480, ".jpg");
+  EXPECT_EQ(run(bare + " --server " + url), 2);
+  EXPECT_THAT(ReadFile(dir / "stderr.txt"), HasSubstr("--lat and --lon"));
+  // --dry-run prints the request the server accepts (what curl -F request=@... would send).
+  EXPECT_EQ(run(bare + " --lat 47.0 --lon 8.0 --heading 130 --hfov 63 --dry-run > " + out), 0);
+  EXPECT_EQ(Shell("curl -s -o /dev/null -w '%{http_code}' -H 'X-API-Key: client-test-key' "
+                  "-F request=@" +
+                  out + " -F image=@" + bare + " " + url + "/v1/localize"),
+            "200");
+
+  EXPECT_EQ(server.Stop(SIGTERM), 0);
+  EXPECT_THAT(server.log(), HasSubstr("\"requestId\":\"client-1\""));
 }
 
 }  // namespace
