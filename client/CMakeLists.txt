@@ -5,12 +5,14 @@
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(LIBEXIF REQUIRED IMPORTED_TARGET libexif)
 
-# Everything but the HTTP transport: EXIF reading and the request builder.
+# Everything but the HTTP transport: EXIF reading, the request builder, the answer overlay.
 add_library(citypose_client STATIC
+  ${CMAKE_CURRENT_SOURCE_DIR}/answer_overlay.cc
   ${CMAKE_CURRENT_SOURCE_DIR}/photo_metadata.cc
   ${CMAKE_CURRENT_SOURCE_DIR}/sensor_from_photo.cc)
 target_include_directories(citypose_client PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(citypose_client PUBLIC citypose_proto citypose_geo PkgConfig::LIBEXIF
+target_link_libraries(citypose_client PUBLIC citypose_proto citypose_mapio citypose_synth
+                                             citypose_geo PkgConfig::LIBEXIF
                                              nlohmann_json::nlohmann_json)
 citypose_set_warnings(citypose_client)
 
@@ -26,7 +28,8 @@ target_link_libraries(citypose-client PRIVATE citypose_client citypose_client_ht
 citypose_set_warnings(citypose-client)
 
 if(CITYPOSE_BUILD_TESTS)
-  foreach(test_name photo_metadata_test sensor_from_photo_test localize_client_test)
+  foreach(test_name answer_overlay_test photo_metadata_test sensor_from_photo_test
+                    localize_client_test)
     add_executable(client_${test_name} ${CMAKE_CURRENT_SOURCE_DIR}/${test_name}.cc)
     target_link_libraries(client_${test_name} PRIVATE citypose_client citypose_client_http
                           GTest::gtest GTest::gtest_main GTest::gmock)

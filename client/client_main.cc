@@ -3,8 +3,9 @@
 // The sensor pose comes from the photo itself where it can (EXIF GPS, heading and focal length;
 // the Mapillary app's compass and accelerometer), from a request file, and from flags, in
 // rising precedence. --dry-run prints the request instead of sending it, so the same request
-// can be sent with curl. Exit status: 0 the server answered 200; 1 it answered an error;
-// 2 usage or a request that cannot be built; 3 the server could not be reached or timed out.
+// can be sent with curl; --overlay draws the answer. Exit status: 0 the server answered 200;
+// 1 it answered an error; 2 usage or a request that cannot be built; 3 the server could not be
+// reached or timed out; 4 answered, but the overlay could not be drawn.
 
 #include <boost/program_options.hpp>
 #include <cmath>
@@ -18,9 +19,12 @@
 #include <string>
 #include <vector>
 
+#include "client/answer_overlay.h"
 #include "client/localize_client.h"
 #include "client/photo_metadata.h"
 #include "client/sensor_from_photo.h"
+#include "core/synth/pose_overlay.h"
+#include "proto/geojson_buildings.h"
 #include "proto/image_decode.h"
 
 namespace {
@@ -38,7 +42,8 @@ constexpr char kUsage[] =
     "FocalLengthIn35mmFilm, and the Mapillary app's compass and accelerometer), then from\n"
     "--request, then from the flags, each overriding the one before. --explain says where each\n"
     "value came from. Exit status: 0 answered (HTTP 200), 1 the server refused (its error is\n"
-    "printed), 2 usage or an incomplete request, 3 the server could not be reached in time.\n\n"
+    "printed), 2 usage or an incomplete request, 3 the server could not be reached in time,\n"
+    "4 answered but --overlay could not be drawn.\n\n"
     "Flags";
 
 bool ReadFile(const std::string& path, std::string* out) {
@@ -84,10 +89,42 @@ std::string Summary(const json& response, double elapsed_ms) {
   return s.str();
 }
 
+// The answer drawn over the photo (core/synth/pose_overlay.h), with the buildings round the
+// sensor from the same server.
+Status WriteAnswerOverlay(const std::string& path, const client::ServerUrl& url,
+                          const client::LocalizeCallOptions& call, const json& response,
+                          const std::string& image, const PinholeCamera& camera) {
+  StatusOr<PoseOverlay> overlay = client::PoseOverlayFromResponse(response);
+  if (!overlay.ok()) return overlay.status();
+  // 450 m: the outline is drawn up to 400 m, and the far corners' façades need a little more.
+  StatusOr<client::HttpAnswer> answer = client::GetBuildings(
+      url, overlay->sensor.position.lat, overlay->sensor.position.lon, 450.0, call);
+  if (!answer.ok()) return answer.status();
+  if (answer->status != 200) {
+    return UnavailableError("GET /v1/buildings answered HTTP " + std::to_string(answer->status) +
+                            ": " + answer->body.substr(0, 300));
+  }
+  StatusOr<ImportResult> buildings = ImportGeoJsonBuildings(answer->body, ImportOptions{});
+  if (!buildings.ok()) return buildings.status();
+  // As the server reads it: the stored pixels, EXIF orientation not applied.
+  const cv::Mat photo = cv::imdecode(
+      cv::Mat(1, static_cast<int>(image.size()), CV_8UC1, const_cast<char*>(image.data())),
+      cv::IMREAD_COLOR | cv::IMREAD_IGNORE_ORIENTATION);
+  if (photo.empty()) return InvalidArgumentError("cannot decode the photo for the overlay");
+  StatusOr<cv::Mat> drawn = DrawPoseOverlay(photo, camera, buildings->buildings, *overlay);
+  if (!drawn.ok()) return drawn.status();
+  try {
+    if (!cv::imwrite(path, *drawn)) return InternalError("cannot write " + path);
+  } catch (const cv::Exception& e) {
+    return InvalidArgumentError("cannot write " + path + ": " + e.what());
+  }
+  return Status::Ok();
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string photo_path, server, request_path, out_path, api_key, request_id, estimate;
+  std::string photo_path, server, request_path, out_path, overlay_path, api_key, request_id;
   int timeout_ms = 30000;
   po::options_description desc(kUsage);
   desc.add_options()("help,h", "this help")("photo", po::value(&photo_path),
@@ -114,6 +151,10 @@ int main(int argc, char** argv) {
       "api-key", po::value(&api_key), "sent as Authorization: Bearer (default: $CITYPOSE_API_KEY)")(
       "request-id", po::value(&request_id), "sent as X-Request-Id")(
       "out", po::value(&out_path), "write the answer's JSON here instead of stdout")(
+      "overlay", po::value(&overlay_path),
+      "also draw the answer (PNG/JPEG): the model outline from the sensor pose (red) and the "
+      "estimate (blue) over the photo, and a map inset with the error ellipse; the buildings "
+      "come from the server's /v1/buildings")(
       "dry-run", "print the request JSON (the multipart 'request' part) and do not send it")(
       "explain", "say on stderr where each value of the request came from")("pretty",
                                                                             "indent the JSON");
@@ -263,5 +304,13 @@ int main(int argc, char** argv) {
   }
   std::cerr << Summary(body.is_object() ? body : json::object(), answer->elapsed_ms)
             << (answer->request_id.empty() ? "" : "; request " + answer->request_id) << "\n";
+  if (!overlay_path.empty()) {
+    if (Status s = WriteAnswerOverlay(overlay_path, *url, call, body, image, request->camera);
+        !s.ok()) {
+      std::cerr << "citypose-client: --overlay: " << s.message() << "\n";
+      return 4;
+    }
+    std::cerr << "overlay: " << overlay_path << "\n";
+  }
   return 0;
 }

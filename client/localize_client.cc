@@ -7,6 +7,7 @@
 #include <boost/beast/http.hpp>
 #include <charconv>
 #include <chrono>
+#include <cstdio>
 #include <optional>
 #include <random>
 
@@ -100,29 +101,22 @@ std::string LocalizeMultipartBody(std::string_view request_json, std::string_vie
   return body;
 }
 
-StatusOr<HttpAnswer> PostLocalize(const ServerUrl& url, std::string_view request_json,
-                                  std::string_view image, std::string_view image_content_type,
-                                  const LocalizeCallOptions& options) {
+namespace {
+
+// One request, one answer, on a fresh connection. Asynchronous operations on one thread, run for
+// at most the timeout: Beast's own timeouts only apply to asynchronous calls.
+StatusOr<HttpAnswer> Exchange(const ServerUrl& url, http::request<http::string_body> request,
+                              const LocalizeCallOptions& options) {
   if (options.timeout_ms <= 0) return InvalidArgumentError("timeout must be positive");
-  std::string boundary = RandomBoundary();
-  while (request_json.find(boundary) != std::string_view::npos ||
-         image.find(boundary) != std::string_view::npos) {
-    boundary = RandomBoundary();
-  }
-  http::request<http::string_body> request{http::verb::post, url.path_prefix + "/v1/localize", 11};
   request.set(http::field::host, url.host + ":" + url.port);
   request.set(http::field::user_agent, "citypose-client");
-  request.set(http::field::content_type, "multipart/form-data; boundary=" + boundary);
   request.set(http::field::accept, "application/json");
   if (!options.api_key.empty()) {
     request.set(http::field::authorization, "Bearer " + options.api_key);
   }
   if (!options.request_id.empty()) request.set("X-Request-Id", options.request_id);
-  request.body() = LocalizeMultipartBody(request_json, image, image_content_type, boundary);
   request.prepare_payload();
 
-  // Asynchronous operations on one thread, run for at most the timeout: Beast's own timeouts
-  // only apply to asynchronous calls.
   asio::io_context io;
   tcp::resolver resolver(io);
   beast::tcp_stream stream(io);
@@ -155,16 +149,12 @@ StatusOr<HttpAnswer> PostLocalize(const ServerUrl& url, std::string_view request
       });
   io.run_until(deadline);
   const std::string where = url.host + ":" + url.port;
-  if (!done && failed_step.empty()) {
+  if (!done && (failed_step.empty() || failure == beast::error::timeout)) {
     return DeadlineExceededError("no answer from " + where + " within " +
-                                 std::to_string(options.timeout_ms) + " ms");
+                                 std::to_string(options.timeout_ms) + " ms" +
+                                 (failed_step.empty() ? "" : " (" + failed_step + " it)"));
   }
   if (!done) {
-    if (failure == beast::error::timeout) {
-      return DeadlineExceededError("no answer from " + where + " within " +
-                                   std::to_string(options.timeout_ms) + " ms (" + failed_step +
-                                   " it)");
-    }
     // An HTTP parse error (not a dropped connection) means the peer is not a citypose server.
     if (failure.category() == http::make_error_code(http::error::bad_version).category() &&
         failure != http::error::end_of_stream) {
@@ -184,6 +174,31 @@ StatusOr<HttpAnswer> PostLocalize(const ServerUrl& url, std::string_view request
   answer.elapsed_ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   return answer;
+}
+
+}  // namespace
+
+StatusOr<HttpAnswer> PostLocalize(const ServerUrl& url, std::string_view request_json,
+                                  std::string_view image, std::string_view image_content_type,
+                                  const LocalizeCallOptions& options) {
+  std::string boundary = RandomBoundary();
+  while (request_json.find(boundary) != std::string_view::npos ||
+         image.find(boundary) != std::string_view::npos) {
+    boundary = RandomBoundary();
+  }
+  http::request<http::string_body> request{http::verb::post, url.path_prefix + "/v1/localize", 11};
+  request.set(http::field::content_type, "multipart/form-data; boundary=" + boundary);
+  request.body() = LocalizeMultipartBody(request_json, image, image_content_type, boundary);
+  return Exchange(url, std::move(request), options);
+}
+
+StatusOr<HttpAnswer> GetBuildings(const ServerUrl& url, double latitude_deg, double longitude_deg,
+                                  double radius_m, const LocalizeCallOptions& options) {
+  char query[160];
+  std::snprintf(query, sizeof(query), "/v1/buildings?lat=%.8f&lon=%.8f&radiusM=%.1f", latitude_deg,
+                longitude_deg, radius_m);
+  http::request<http::string_body> request{http::verb::get, url.path_prefix + query, 11};
+  return Exchange(url, std::move(request), options);
 }
 
 }  // namespace citypose::client

@@ -2,8 +2,9 @@
 
 // The HTTP side of the client: one blocking POST of a photo and its request to a citypose
 // server's /v1/localize, as multipart/form-data (the image travels as raw bytes, a third
-// smaller than base64 in JSON). Boost.Beast over plain TCP; TLS belongs to a proxy in front
-// of the server (nginx in docker/), so only http:// URLs are accepted.
+// smaller than base64 in JSON), and the GET of the buildings its overlay draws. Boost.Beast over
+// plain TCP; TLS belongs to a proxy in front of the server (nginx in docker/), so only http:// URLs
+// are accepted.
 
 #include <string>
 #include <string_view>
@@ -43,6 +44,11 @@ struct HttpAnswer {
 StatusOr<HttpAnswer> PostLocalize(const ServerUrl& url, std::string_view request_json,
                                   std::string_view image, std::string_view image_content_type,
                                   const LocalizeCallOptions& options);
+
+// GETs <url>/v1/buildings round a point: the GeoJSON footprints with heights the overlay draws
+// (proto/geojson_buildings.h reads them). Errors as PostLocalize's.
+StatusOr<HttpAnswer> GetBuildings(const ServerUrl& url, double latitude_deg, double longitude_deg,
+                                  double radius_m, const LocalizeCallOptions& options);
 
 // The multipart/form-data body PostLocalize sends: part "request" (application/json) and part
 // "image" (the photo, as file "photo.jpg"/"photo.png"). Exposed for tests.

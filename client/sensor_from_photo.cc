@@ -237,6 +237,7 @@ StatusOr<PhotoRequest> BuildLocalizeRequest(const PhotoMetadata& photo, int widt
       wire::ResolveIntrinsics(parsed->intrinsics, width, height);
   if (!camera.ok()) return InvalidArgumentError(camera.error().message);
   out.request = std::move(request);
+  out.camera = *camera;
   return out;
 }
 

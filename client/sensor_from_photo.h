@@ -14,6 +14,7 @@
 
 #include "client/photo_metadata.h"
 #include "core/base/status.h"
+#include "core/geo/camera.h"
 
 namespace citypose::client {
 
@@ -52,6 +53,7 @@ struct PhotoRequest {
   nlohmann::json request;
   // Where each value came from ("sensor.latitude: EXIF GPSLatitude"), and the photo's notes.
   std::vector<std::string> provenance;
+  PinholeCamera camera;  // the intrinsics as the server will resolve them for this image
 };
 
 // `base`: a LocalizeRequest or a DESIGN.md §4 scene file (its "request"), or null. `width` and

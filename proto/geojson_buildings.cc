@@ -160,7 +160,12 @@ void ImportFeature(const json& feature, int64_t index, const ImportOptions& opti
   tags.roof_levels = text.Get("roof:levels");
   tags.min_height = text.Get("min_height");
   tags.min_level = text.Get("building:min_level");
-  const bool is_part = options.import_parts && SaysYes(properties, "building:part");
+  // The properties citypose-server's GET /v1/buildings writes (heightM, minHeightM, part), so
+  // its answer is a map too: citypose-client draws its overlays from it.
+  if (!tags.height) tags.height = text.Get("heightM");
+  if (!tags.min_height) tags.min_height = text.Get("minHeightM");
+  const bool is_part = options.import_parts && (SaysYes(properties, "building:part") ||
+                                                SaysYes(properties, "part"));
   for (std::vector<Ring>& rings : polygons) {
     collector->Add(BuildingOrigin::kGeoJson, id, is_part, std::move(rings), tags);
   }

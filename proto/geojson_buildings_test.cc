@@ -168,6 +168,28 @@ TEST(GeoJsonBuildingsTest, ImportsPolygonsAndMultiPolygonsWithOsmHeightRules) {
   EXPECT_DOUBLE_EQ(Find(*r, 5)->height_m, kDefaultBuildingHeightM);
 }
 
+TEST(GeoJsonBuildingsTest, ReadsTheServersOwnBuildingsAnswer) {
+  // A feature as GET /v1/buildings writes it (server/service.cc BuildingFeature).
+  const std::string answer = R"({"type": "FeatureCollection", "features": [
+    {"type": "Feature", "id": 175, "properties": {"heightM": 24.0, "minHeightM": 3.5,
+      "heightSource": "levels", "part": false, "hasParts": false, "osmType": "way"},
+     "geometry": {"type": "Polygon", "coordinates": [[[8.0, 47.0], [8.0003, 47.0],
+       [8.0003, 47.0002], [8.0, 47.0002], [8.0, 47.0]]]}},
+    {"type": "Feature", "id": 176, "properties": {"heightM": 9.0, "minHeightM": 0.0,
+      "part": true},
+     "geometry": {"type": "Polygon", "coordinates": [[[8.001, 47.0], [8.0013, 47.0],
+       [8.0013, 47.0002], [8.001, 47.0002], [8.001, 47.0]]]}}]})";
+  StatusOr<ImportResult> r = ImportGeoJsonBuildings(answer, ImportOptions{});
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  ASSERT_NE(Find(*r, 175), nullptr);
+  EXPECT_DOUBLE_EQ(Find(*r, 175)->height_m, 24.0);
+  EXPECT_DOUBLE_EQ(Find(*r, 175)->min_height_m, 3.5);
+  EXPECT_FALSE(Find(*r, 175)->is_part);
+  ASSERT_NE(Find(*r, 176), nullptr);
+  EXPECT_TRUE(Find(*r, 176)->is_part);
+  EXPECT_DOUBLE_EQ(Find(*r, 176)->height_m, 9.0);
+}
+
 TEST(GeoJsonBuildingsTest, AcceptsASingleFeatureOrBareGeometry) {
   StatusOr<ImportResult> one = ImportGeoJsonBuildings(
       Feature(Polygon(Square(0, 0, 10)), R"({"height":"7"})", "\"12\""), ImportOptions{});

@@ -46,7 +46,7 @@ echo "== ground truth of that photo =="
 jq '.truth' "$SCENE.json"
 echo "== the same photo through citypose-client (the summary line is on stderr) =="
 build/client/citypose-client "$SCENE.jpg" --request build/demo-scene/request.json \
-  --server "$BASE" --out build/demo-scene/answer.json
+  --server "$BASE" --out build/demo-scene/answer.json --overlay build/demo-scene/client_overlay.png
 
 if [ "${DEMO_EXIT:-0}" = "1" ]; then exit 0; fi
 echo "citypose-server is serving on ${BASE} (Ctrl-C to stop)"

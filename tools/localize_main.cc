@@ -41,9 +41,7 @@
 #include "core/estimate/position_uncertainty.h"
 #include "core/geo/camera.h"
 #include "core/geo/local_frame.h"
-#include "core/synth/osm_scene_loader.h"
-#include "core/synth/scene_geometry.h"
-#include "core/synth/scene_renderer.h"
+#include "core/synth/pose_overlay.h"
 #include "proto/api_error.h"
 #include "proto/image_decode.h"
 #include "proto/localize_codec.h"
@@ -59,16 +57,6 @@ namespace {
 using Clock = std::chrono::steady_clock;
 using wire::ApiError;
 using wire::ApiErrorOr;
-
-// The evaluator's triptychs use red for the sensor and blue for the estimate; the same here so
-// the two tools' pictures read alike (a lighter blue: it has to stand out on façades and sky).
-const cv::Scalar kSensorColour(40, 40, 230);
-const cv::Scalar kEstimateColour(255, 170, 0);
-// The translation's most likely pose when it was unsure (the estimate then keeps the sensor
-// position): drawn so a user sees what the estimator did not dare to answer.
-const cv::Scalar kUnsureColour(0, 200, 255);
-const cv::Scalar kWhite(255, 255, 255);
-const cv::Scalar kBlack(0, 0, 0);
 
 struct CliOptions {
   std::string map_path;
@@ -173,180 +161,35 @@ ApiErrorOr<LoadedRequest> LoadRequest(const CliOptions& cli) {
 
 // --- overlay --------------------------------------------------------------------------------
 
-CameraPose PoseInFrame(const LocalEnuFrame& frame, const LatLon& position, double height_m,
-                       const Eigen::Matrix3d& world_from_cam) {
-  CameraPose pose;
-  // The rotation is ENU at `position`, used as-is in the frame at the sensor: over the metres
-  // between the two the ENU axes turn by microradians.
-  pose.world_from_cam = world_from_cam;
-  pose.cam_in_world = frame.EnuFromWgs84(position);
-  pose.cam_in_world.z() = height_m;  // the model's ground is z = 0
-  return pose;
-}
-
-void Text(cv::Mat* img, const std::string& text, cv::Point at, double scale,
-          const cv::Scalar& colour = kBlack, int thickness = 1) {
-  cv::putText(*img, text, at, cv::FONT_HERSHEY_SIMPLEX, scale, colour, thickness, cv::LINE_AA);
-}
-
-// Top-down footprints round the two poses, north up, each pose as a dot and a view wedge: shows
-// which way the correction moved the camera, which the outlines alone hide.
-//
-// The estimate carries its 2-sigma error ellipse (quality.errorEllipse): a long ellipse along a
-// wall says the photo fixed the distance to it, not the position along it.
-void DrawMapInset(const SceneGeometry& geometry, const PinholeCamera& camera,
-                  const CameraPose& sensor, const CameraPose& estimate,
-                  const std::optional<CameraPose>& unsure, const ErrorEllipse& ellipse,
-                  cv::Mat* image) {
-  const int size = std::max(120, std::min(image->cols, image->rows) / 3);
-  const int margin = std::max(6, size / 30);
-  const cv::Rect where(image->cols - size - margin, image->rows - size - margin, size, size);
-  if (where.x < 0 || where.y < 0) return;  // a tiny photo: no room for a map
-  cv::Mat inset(size, size, CV_8UC3, cv::Scalar(245, 245, 245));
-  const Eigen::Vector2d s = sensor.cam_in_world.head<2>();
-  const Eigen::Vector2d e = estimate.cam_in_world.head<2>();
-  Eigen::Vector2d lo = s.cwiseMin(e);
-  Eigen::Vector2d hi = s.cwiseMax(e);
-  if (unsure.has_value()) {
-    lo = lo.cwiseMin(unsure->cam_in_world.head<2>());
-    hi = hi.cwiseMax(unsure->cam_in_world.head<2>());
-  }
-  const Eigen::Vector2d centre = 0.5 * (lo + hi);
-  const double extent = std::max(120.0, (hi - lo).norm() + 60.0);  // metres across
-  const double scale = size / extent;
-  auto to_px = [&](const Eigen::Vector2d& p) {
-    return cv::Point(static_cast<int>(std::lround((p.x() - centre.x()) * scale + size / 2.0)),
-                     static_cast<int>(std::lround(size / 2.0 - (p.y() - centre.y()) * scale)));
-  };
-  for (const ExtrudedBuilding& b : geometry.model().buildings) {
-    std::vector<std::vector<cv::Point>> polys;
-    for (const auto& ring : b.rings) {
-      std::vector<cv::Point> poly;
-      for (const Eigen::Vector2d& p : ring) poly.push_back(to_px(p));
-      if (poly.size() >= 3) polys.push_back(std::move(poly));
-    }
-    if (polys.empty()) continue;
-    cv::fillPoly(inset, polys, cv::Scalar(200, 200, 200), cv::LINE_AA);
-    cv::polylines(inset, polys, true, cv::Scalar(110, 110, 110), 1, cv::LINE_AA);
-  }
-  const double half_fov = std::atan2(0.5 * camera.width, camera.fx);
-  auto wedge = [&](const CameraPose& p, const cv::Scalar& colour) {
-    const Eigen::Vector3d axis = p.world_from_cam.col(2);  // the optical axis in ENU
-    const double yaw = std::atan2(axis.y(), axis.x());     // counter-clockwise from east
-    const cv::Point c = to_px(p.cam_in_world.head<2>());
-    const double wedge_m = 0.15 * extent;
-    for (double d : {-half_fov, half_fov}) {
-      const Eigen::Vector2d tip = p.cam_in_world.head<2>() +
-                                  wedge_m * Eigen::Vector2d(std::cos(yaw + d), std::sin(yaw + d));
-      cv::line(inset, c, to_px(tip), colour, 2, cv::LINE_AA);
-    }
-    cv::circle(inset, c, 4, colour, cv::FILLED, cv::LINE_AA);
-  };
-  wedge(sensor, kSensorColour);
-  if (unsure.has_value()) wedge(*unsure, kUnsureColour);
-  if (std::isfinite(ellipse.semi_major_m) && ellipse.semi_major_m > 0.0) {
-    // cv::ellipse angles are clockwise from the image x axis; the map's y axis points up.
-    const double h = ellipse.major_axis_heading_deg * std::numbers::pi / 180.0;
-    const double angle = std::atan2(-std::cos(h), std::sin(h)) * 180.0 / std::numbers::pi;
-    const auto px = [&](double m) {
-      return std::max(1, static_cast<int>(std::lround(2.0 * m * scale)));
-    };
-    cv::ellipse(inset, to_px(estimate.cam_in_world.head<2>()),
-                cv::Size(px(ellipse.semi_major_m), px(ellipse.semi_minor_m)), angle, 0.0, 360.0,
-                kEstimateColour, 1, cv::LINE_AA);
-  }
-  wedge(estimate, kEstimateColour);
-  const int bar = static_cast<int>(std::lround(20.0 * scale));
-  cv::line(inset, {8, size - 10}, {8 + bar, size - 10}, kBlack, 2);
-  Text(&inset, "20 m", {12 + bar, size - 6}, 0.4);
-  Text(&inset, "N", {size - 16, 16}, 0.45);
-  cv::rectangle(inset, {0, 0}, {size - 1, size - 1}, kBlack, 1);
-  inset.copyTo((*image)(where));
-}
-
 // The photo with the model outline from the sensor pose and from the estimate, a legend and a
-// map inset. The model is the map round the sensor, as the estimator saw it.
+// map inset (core/synth/pose_overlay.h). The model is the map round the sensor, as the
+// estimator saw it.
 Status WriteOverlay(const std::string& path, const server::CityMapBackend& backend,
                     const cv::Mat& photo, const PinholeCamera& camera, const SensorPose& sensor,
                     const LocalizeResult& result) {
   // DrawModelOutline draws up to 400 m; a little more map keeps the far corners' façades.
   StatusOr<std::vector<Building>> buildings = backend.BuildingsWithin(sensor.position, 450.0);
   if (!buildings.ok()) return buildings.status();
-  const LocalEnuFrame frame(sensor.position);
-  StatusOr<SceneGeometry> geometry =
-      SceneGeometry::Build(SceneModelFromBuildings(frame, *buildings));
-  if (!geometry.ok()) return geometry.status();
-  const CameraPose sensor_pose =
-      PoseInFrame(frame, sensor.position, sensor.height_above_ground_m, sensor.world_from_cam);
-  const CameraPose estimate_pose =
-      PoseInFrame(frame, result.position, result.height_above_ground_m, result.world_from_cam);
-  std::optional<CameraPose> unsure_pose;
+  PoseOverlay overlay;
+  overlay.sensor = {sensor.position, sensor.height_above_ground_m, sensor.world_from_cam};
+  overlay.estimate = {result.position, result.height_above_ground_m, result.world_from_cam};
   if (result.status != LocalizeStatus::kLocalized && result.most_likely.has_value()) {
-    unsure_pose = PoseInFrame(frame, result.most_likely->position, result.height_above_ground_m,
-                              result.most_likely->world_from_cam);
+    overlay.unsure = OverlayPose{result.most_likely->position, result.height_above_ground_m,
+                                 result.most_likely->world_from_cam};
   }
-
-  cv::Mat out;
-  if (photo.channels() == 1) {
-    cv::cvtColor(photo, out, cv::COLOR_GRAY2BGR);
-  } else {
-    out = photo.clone();
-  }
-  // Sensor first, so where the two agree the estimate's colour is the one on top.
-  if (Status s = DrawModelOutline(*geometry, sensor_pose, camera, kSensorColour, &out); !s.ok()) {
-    return s;
-  }
-  if (unsure_pose.has_value()) {
-    if (Status s = DrawModelOutline(*geometry, *unsure_pose, camera, kUnsureColour, &out);
-        !s.ok()) {
-      return s;
-    }
-  }
-  if (Status s = DrawModelOutline(*geometry, estimate_pose, camera, kEstimateColour, &out);
-      !s.ok()) {
-    return s;
-  }
-  DrawMapInset(*geometry, camera, sensor_pose, estimate_pose, unsure_pose,
-               EllipseFromCovariance(result.position_covariance), &out);
-
-  // Legend, scaled with the photo so it stays legible on 4000-pixel phone images.
-  const double font = std::clamp(out.cols / 1600.0, 0.4, 1.6);
-  const int line = static_cast<int>(std::lround(28 * font / 0.6));
-  char confidence[96];
-  std::snprintf(confidence, sizeof(confidence), "%s, confidence %.2f, +-%.1f m (1 sigma)",
-                LocalizeStatusName(result.status), result.confidence,
-                EllipseFromCovariance(result.position_covariance).semi_major_m);
-  std::vector<std::pair<std::string, cv::Scalar>> rows = {
-      {"sensor pose", kSensorColour}, {std::string("estimate: ") + confidence, kEstimateColour}};
-  if (unsure_pose.has_value()) {
-    char distance[96];
-    std::snprintf(distance, sizeof(distance), "most likely, not returned (%.1f m from the sensor)",
-                  (unsure_pose->cam_in_world - sensor_pose.cam_in_world).head<2>().norm());
-    rows.emplace_back(distance, kUnsureColour);
-  }
-  int width = 0;
-  for (const auto& [label, colour] : rows) {
-    int baseline = 0;
-    width =
-        std::max(width, cv::getTextSize(label, cv::FONT_HERSHEY_SIMPLEX, font, 1, &baseline).width);
-  }
-  const int swatch = line / 2;
-  const cv::Rect box(6, 6, std::min(out.cols - 12, width + swatch + 3 * swatch / 2 + 12),
-                     std::min(out.rows - 12, static_cast<int>(rows.size()) * line + 10));
-  if (box.width > 0 && box.height > 0) {
-    cv::Mat roi = out(box);
-    cv::addWeighted(roi, 0.25, cv::Mat(roi.size(), roi.type(), kWhite), 0.75, 0.0, roi);
-    int y = box.y + 5;
-    for (const auto& [label, colour] : rows) {
-      cv::rectangle(out, {box.x + 6, y + (line - swatch) / 2},
-                    {box.x + 6 + swatch, y + (line + swatch) / 2}, colour, cv::FILLED);
-      Text(&out, label, {box.x + 12 + 3 * swatch / 2, y + line / 2 + swatch / 2}, font);
-      y += line;
-    }
-  }
+  const ErrorEllipse ellipse = EllipseFromCovariance(result.position_covariance);
+  overlay.ellipse_semi_major_m = ellipse.semi_major_m;
+  overlay.ellipse_semi_minor_m = ellipse.semi_minor_m;
+  overlay.ellipse_major_axis_heading_deg = ellipse.major_axis_heading_deg;
+  char label[96];
+  std::snprintf(label, sizeof(label), "%s, confidence %.2f, +-%.1f m (1 sigma)",
+                LocalizeStatusName(result.status), result.confidence, ellipse.semi_major_m);
+  overlay.estimate_label = label;
+  StatusOr<cv::Mat> out = DrawPoseOverlay(photo, camera, *buildings, overlay);
+  if (!out.ok()) return out.status();
   // imwrite throws for an extension it has no writer for, and returns false for a bad path.
   try {
-    if (!cv::imwrite(path, out)) return InternalError("cannot write --overlay " + path);
+    if (!cv::imwrite(path, *out)) return InternalError("cannot write --overlay " + path);
   } catch (const cv::Exception& e) {
     return InvalidArgumentError("cannot write --overlay " + path + ": " + e.what());
   }

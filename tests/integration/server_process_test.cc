@@ -14,6 +14,8 @@
 #include <fstream>
 #include <future>
 #include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <sstream>
 #include <thread>
 
@@ -281,12 +283,17 @@ TEST(ServerProcessTest, CityposeClientSendsAPhotoWithItsExifPose) {
         std::system((client + " " + args + " 2>" + (dir / "stderr.txt").string()).c_str()));
   };
 
-  EXPECT_EQ(run(photo + " --server " + url +
-                " --api-key client-test-key --request-id client-1"
-                " --out " +
-                out),
+  const std::string overlay = (dir / "overlay.png").string();
+  EXPECT_EQ(run(photo + " --server " + url + " --api-key client-test-key --request-id client-1" +
+                " --out " + out + " --overlay " + overlay),
             0)
       << ReadFile(dir / "stderr.txt") << server.log();
+  // The answer drawn over the photo, with the buildings from the same server's /v1/buildings.
+  const cv::Mat drawn = cv::imread(overlay, cv::IMREAD_COLOR);
+  ASSERT_FALSE(drawn.empty());
+  EXPECT_EQ(drawn.cols, 768);
+  EXPECT_EQ(drawn.rows, 1024);
+  EXPECT_GT(cv::norm(drawn, cv::imread(photo, cv::IMREAD_COLOR), cv::NORM_L1), 0.0);
   v1::LocalizeResponse response;
   ASSERT_TRUE(ParsesAs(ReadFile(out), &response));
   EXPECT_NEAR(response.sensor_pose().latitude(), 47.0, 1e-9);
