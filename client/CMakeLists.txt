@@ -24,7 +24,8 @@ citypose_set_warnings(citypose_client_http)
 
 add_executable(citypose-client ${CMAKE_CURRENT_SOURCE_DIR}/client_main.cc)
 target_link_libraries(citypose-client PRIVATE citypose_client citypose_client_http
-                                              Boost::program_options opencv_imgcodecs)
+                                              Boost::program_options opencv_imgcodecs
+                                              opencv_imgproc)
 citypose_set_warnings(citypose-client)
 
 if(CITYPOSE_BUILD_TESTS)

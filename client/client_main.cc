@@ -7,6 +7,7 @@
 // 1 it answered an error; 2 usage or a request that cannot be built; 3 the server could not be
 // reached or timed out; 4 answered, but the overlay could not be drawn.
 
+#include <algorithm>
 #include <boost/program_options.hpp>
 #include <cmath>
 #include <cstdio>
@@ -15,6 +16,7 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -126,6 +128,7 @@ Status WriteAnswerOverlay(const std::string& path, const client::ServerUrl& url,
 int main(int argc, char** argv) {
   std::string photo_path, server, request_path, out_path, overlay_path, api_key, request_id;
   int timeout_ms = 30000;
+  int max_side = 1024;
   po::options_description desc(kUsage);
   desc.add_options()("help,h", "this help")("photo", po::value(&photo_path),
                                             "the photo (JPEG or PNG); also the first positional")(
@@ -146,6 +149,9 @@ int main(int argc, char** argv) {
       "orientation-only", "correct the rotation only and keep the position (options.estimate)")(
       "deadline-ms", po::value<int>(), "the server's time budget for this request")(
       "diagnostics", "ask for per-stage timings and counters in the answer")(
+      "max-side", po::value(&max_side)->default_value(1024),
+      "photos longer than this are resized before sending, with their intrinsics (the server "
+      "works at 1024 px and would resize them itself); 0 sends the photo as it is")(
       "timeout-ms", po::value(&timeout_ms)->default_value(30000),
       "give up when the whole exchange takes longer")(
       "api-key", po::value(&api_key), "sent as Authorization: Bearer (default: $CITYPOSE_API_KEY)")(
@@ -252,6 +258,36 @@ int main(int argc, char** argv) {
     std::cerr << "citypose-client: " << photo_path << ": " << request.status().message() << "\n";
     for (const std::string& note : metadata.notes) std::cerr << "  note: " << note << "\n";
     return 2;
+  }
+  if (max_side < 0) {
+    std::cerr << "citypose-client: --max-side must be >= 0\n";
+    return 2;
+  }
+  if (const int long_side = std::max(width, height); max_side > 0 && long_side > max_side) {
+    // The server would resample it to the same size on arrival (LocalizerOptions::
+    // max_image_long_side); sending it small saves the upload and the server's decode.
+    const PinholeCamera small = request->camera.Scaled(static_cast<double>(max_side) / long_side);
+    const cv::Mat full =
+        cv::imdecode(cv::Mat(1, static_cast<int>(image.size()), CV_8UC1, image.data()),
+                     cv::IMREAD_COLOR | cv::IMREAD_IGNORE_ORIENTATION);
+    cv::Mat resized;
+    std::vector<uint8_t> encoded;
+    if (full.empty()) {
+      std::cerr << "citypose-client: cannot decode " << photo_path << " to resize it\n";
+      return 2;
+    }
+    cv::resize(full, resized, cv::Size(small.width, small.height), 0, 0, cv::INTER_AREA);
+    if (!cv::imencode(".jpg", resized, encoded, {cv::IMWRITE_JPEG_QUALITY, 95})) {
+      std::cerr << "citypose-client: cannot encode the resized photo\n";
+      return 2;
+    }
+    notes.push_back("image: resized from " + std::to_string(width) + "x" + std::to_string(height) +
+                    " to " + std::to_string(small.width) + "x" + std::to_string(small.height) +
+                    " (" + std::to_string(image.size() / 1024) + " -> " +
+                    std::to_string(encoded.size() / 1024) + " KiB), intrinsics scaled");
+    image.assign(encoded.begin(), encoded.end());
+    content_type = "image/jpeg";
+    client::UseIntrinsics(small, &*request);
   }
   if (vm.count("explain") != 0) {
     std::cerr << photo_path << ": " << width << "x" << height

@@ -241,4 +241,10 @@ StatusOr<PhotoRequest> BuildLocalizeRequest(const PhotoMetadata& photo, int widt
   return out;
 }
 
+void UseIntrinsics(const PinholeCamera& camera, PhotoRequest* request) {
+  Set(request->request, kIntrinsics,
+      json{{"fx", camera.fx}, {"fy", camera.fy}, {"cx", camera.cx}, {"cy", camera.cy}});
+  request->camera = camera;
+}
+
 }  // namespace citypose::client

@@ -64,4 +64,9 @@ StatusOr<PhotoRequest> BuildLocalizeRequest(const PhotoMetadata& photo, int widt
                                             const nlohmann::json* base,
                                             const RequestOverrides& overrides);
 
+// Replaces the request's intrinsics by `camera`'s, given explicitly (fx, fy, cx, cy): for an
+// image the client resized before sending (PinholeCamera::Scaled maps the pixel centres the way
+// cv::resize does).
+void UseIntrinsics(const PinholeCamera& camera, PhotoRequest* request);
+
 }  // namespace citypose::client

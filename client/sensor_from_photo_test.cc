@@ -170,6 +170,23 @@ TEST(BuildLocalizeRequest, FlagsBeatTheRequestFileWhichBeatsThePhoto) {
   EXPECT_TRUE(data.return_diagnostics);
 }
 
+TEST(UseIntrinsics, TheServerResolvesTheResizedCameraExactly) {
+  StatusOr<PhotoRequest> r = BuildLocalizeRequest(PhoneMetadata(), 4032, 3024, nullptr, {});
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  const PinholeCamera small = r->camera.Scaled(1024.0 / 4032.0);
+  UseIntrinsics(small, &*r);
+  const wire::LocalizeRequestData data = Parse(r->request);
+  auto camera = wire::ResolveIntrinsics(data.intrinsics, small.width, small.height);
+  ASSERT_TRUE(camera.ok()) << camera.error().message;
+  EXPECT_EQ(small.width, 1024);
+  EXPECT_EQ(small.height, 768);
+  EXPECT_DOUBLE_EQ(camera->fx, small.fx);
+  EXPECT_DOUBLE_EQ(camera->cx, small.cx);
+  EXPECT_DOUBLE_EQ(camera->cy, small.cy);
+  EXPECT_NEAR(camera->fx, 28.0 / 36.0 * 1024.0, 1e-9);  // the 35 mm rule at the new size
+  EXPECT_EQ(r->camera.width, 1024);
+}
+
 TEST(BuildLocalizeRequest, SaysWhatIsMissingAndHowToGiveIt) {
   PhotoMetadata none;
   StatusOr<PhotoRequest> r = BuildLocalizeRequest(none, 640, 480, nullptr, {});
