@@ -1,7 +1,6 @@
 #include "client/answer_overlay.h"
 
 #include <cmath>
-#include <cstdio>
 #include <string>
 
 #include "core/geo/rotation.h"
@@ -67,14 +66,7 @@ StatusOr<PoseOverlay> PoseOverlayFromResponse(const json& response) {
   const std::string status = quality.contains("status") && quality["status"].is_string()
                                  ? quality["status"].get<std::string>()
                                  : "?";
-  char label[128];
-  if (std::isfinite(accuracy)) {
-    std::snprintf(label, sizeof(label), "%s, confidence %.2f, +-%.1f m (1 sigma)", status.c_str(),
-                  confidence, accuracy);
-  } else {
-    std::snprintf(label, sizeof(label), "%s, confidence %.2f", status.c_str(), confidence);
-  }
-  overlay.estimate_label = label;
+  overlay.estimate_label = EstimateLegend(status, confidence, accuracy);
   return overlay;
 }
 

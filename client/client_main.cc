@@ -5,7 +5,8 @@
 // rising precedence. --dry-run prints the request instead of sending it, so the same request
 // can be sent with curl; --overlay draws the answer. Exit status: 0 the server answered 200;
 // 1 it answered an error; 2 usage or a request that cannot be built; 3 the server could not be
-// reached or timed out; 4 answered, but the overlay could not be drawn.
+// reached, timed out or did not answer as a citypose server; 4 answered, but the overlay could
+// not be drawn.
 
 #include <algorithm>
 #include <boost/program_options.hpp>
@@ -25,6 +26,7 @@
 #include "client/localize_client.h"
 #include "client/photo_metadata.h"
 #include "client/sensor_from_photo.h"
+#include "core/estimate/localizer.h"
 #include "core/synth/pose_overlay.h"
 #include "proto/geojson_buildings.h"
 #include "proto/image_decode.h"
@@ -44,8 +46,8 @@ constexpr char kUsage[] =
     "FocalLengthIn35mmFilm, and the Mapillary app's compass and accelerometer), then from\n"
     "--request, then from the flags, each overriding the one before. --explain says where each\n"
     "value came from. Exit status: 0 answered (HTTP 200), 1 the server refused (its error is\n"
-    "printed), 2 usage or an incomplete request, 3 the server could not be reached in time,\n"
-    "4 answered but --overlay could not be drawn.\n\n"
+    "printed), 2 usage or an incomplete request, 3 the server could not be reached in time\n"
+    "or did not answer as a citypose server, 4 answered but --overlay could not be drawn.\n\n"
     "Flags";
 
 bool ReadFile(const std::string& path, std::string* out) {
@@ -91,6 +93,13 @@ std::string Summary(const json& response, double elapsed_ms) {
   return s.str();
 }
 
+// JPEG/PNG bytes to 8-bit BGR; empty when they do not decode. IMREAD_COLOR alone applies the
+// EXIF orientation, as a viewer does.
+cv::Mat Decode(const std::string& bytes, int flags) {
+  return cv::imdecode(
+      cv::Mat(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data())), flags);
+}
+
 // The answer drawn over the photo (core/synth/pose_overlay.h), with the buildings round the
 // sensor from the same server.
 Status WriteAnswerOverlay(const std::string& path, const client::ServerUrl& url,
@@ -109,9 +118,7 @@ Status WriteAnswerOverlay(const std::string& path, const client::ServerUrl& url,
   StatusOr<ImportResult> buildings = ImportGeoJsonBuildings(answer->body, ImportOptions{});
   if (!buildings.ok()) return buildings.status();
   // As the server reads it: the stored pixels, EXIF orientation not applied.
-  const cv::Mat photo = cv::imdecode(
-      cv::Mat(1, static_cast<int>(image.size()), CV_8UC1, const_cast<char*>(image.data())),
-      cv::IMREAD_COLOR | cv::IMREAD_IGNORE_ORIENTATION);
+  const cv::Mat photo = Decode(image, cv::IMREAD_COLOR | cv::IMREAD_IGNORE_ORIENTATION);
   if (photo.empty()) return InvalidArgumentError("cannot decode the photo for the overlay");
   StatusOr<cv::Mat> drawn = DrawPoseOverlay(photo, camera, buildings->buildings, *overlay);
   if (!drawn.ok()) return drawn.status();
@@ -128,7 +135,7 @@ Status WriteAnswerOverlay(const std::string& path, const client::ServerUrl& url,
 int main(int argc, char** argv) {
   std::string photo_path, server, request_path, out_path, overlay_path, api_key, request_id;
   int timeout_ms = 30000;
-  int max_side = 1024;
+  int max_side = LocalizerOptions{}.max_image_long_side;
   po::options_description desc(kUsage);
   desc.add_options()("help,h", "this help")("photo", po::value(&photo_path),
                                             "the photo (JPEG or PNG); also the first positional")(
@@ -149,11 +156,12 @@ int main(int argc, char** argv) {
       "orientation-only", "correct the rotation only and keep the position (options.estimate)")(
       "deadline-ms", po::value<int>(), "the server's time budget for this request")(
       "diagnostics", "ask for per-stage timings and counters in the answer")(
-      "max-side", po::value(&max_side)->default_value(1024),
+      "max-side", po::value(&max_side)->default_value(max_side),
       "photos longer than this are resized before sending, with their intrinsics (the server "
       "works at 1024 px and would resize them itself); 0 sends the photo as it is")(
       "timeout-ms", po::value(&timeout_ms)->default_value(30000),
-      "give up when the whole exchange takes longer")(
+      "give up when the exchange with the server takes longer (--overlay's fetch of the "
+      "buildings gets what is left; a host name's lookup is bounded by the system resolver)")(
       "api-key", po::value(&api_key), "sent as Authorization: Bearer (default: $CITYPOSE_API_KEY)")(
       "request-id", po::value(&request_id), "sent as X-Request-Id")(
       "out", po::value(&out_path), "write the answer's JSON here instead of stdout")(
@@ -161,7 +169,9 @@ int main(int argc, char** argv) {
       "also draw the answer (PNG/JPEG): the model outline from the sensor pose (red) and the "
       "estimate (blue) over the photo, and a map inset with the error ellipse; the buildings "
       "come from the server's /v1/buildings")(
-      "dry-run", "print the request JSON (the multipart 'request' part) and do not send it")(
+      "dry-run",
+      "print the request JSON (the multipart 'request' part) for the photo file as it is, and "
+      "do not send it (no resizing; a photo stored sideways is refused)")(
       "explain", "say on stderr where each value of the request came from")("pretty",
                                                                             "indent the JSON");
   po::positional_options_description positional;
@@ -189,6 +199,13 @@ int main(int argc, char** argv) {
   if (api_key.empty()) {
     if (const char* env = std::getenv("CITYPOSE_API_KEY")) api_key = env;
   }
+  if (timeout_ms <= 0 || max_side < 0) {
+    std::cerr << "citypose-client: --timeout-ms must be > 0 and --max-side >= 0\n";
+    return 2;
+  }
+  // --dry-run prints a request for the file as it is, to be sent by another program (curl), so
+  // the client must not change the image: no resizing, and a photo stored sideways is refused.
+  const bool dry_run = vm.count("dry-run") != 0;
 
   std::string image;
   if (!ReadFile(photo_path, &image)) {
@@ -204,11 +221,17 @@ int main(int argc, char** argv) {
   const client::PhotoMetadata metadata = client::ReadPhotoMetadata(image);
   int width = header->width, height = header->height;
   std::vector<std::string> notes;
+  if (metadata.exif_orientation != 1 && dry_run) {
+    std::cerr << "citypose-client: " << photo_path << " is stored sideways (EXIF orientation "
+              << metadata.exif_orientation
+              << ") and the server takes the pixels as they are stored: send it with "
+                 "citypose-client, which turns it upright, or an upright copy with curl\n";
+    return 2;
+  }
   if (metadata.exif_orientation != 1) {
     // The server takes the stored pixels as they are (the intrinsics refer to them), so a photo
     // stored sideways is turned upright here, as a viewer would show it.
-    const cv::Mat upright = cv::imdecode(
-        cv::Mat(1, static_cast<int>(image.size()), CV_8UC1, image.data()), cv::IMREAD_COLOR);
+    const cv::Mat upright = Decode(image, cv::IMREAD_COLOR);
     std::vector<uint8_t> encoded;
     if (upright.empty() ||
         !cv::imencode(".jpg", upright, encoded, {cv::IMWRITE_JPEG_QUALITY, 95})) {
@@ -259,17 +282,12 @@ int main(int argc, char** argv) {
     for (const std::string& note : metadata.notes) std::cerr << "  note: " << note << "\n";
     return 2;
   }
-  if (max_side < 0) {
-    std::cerr << "citypose-client: --max-side must be >= 0\n";
-    return 2;
-  }
-  if (const int long_side = std::max(width, height); max_side > 0 && long_side > max_side) {
+  if (const int long_side = std::max(width, height);
+      !dry_run && max_side > 0 && long_side > max_side) {
     // The server would resample it to the same size on arrival (LocalizerOptions::
     // max_image_long_side); sending it small saves the upload and the server's decode.
     const PinholeCamera small = request->camera.Scaled(static_cast<double>(max_side) / long_side);
-    const cv::Mat full =
-        cv::imdecode(cv::Mat(1, static_cast<int>(image.size()), CV_8UC1, image.data()),
-                     cv::IMREAD_COLOR | cv::IMREAD_IGNORE_ORIENTATION);
+    const cv::Mat full = Decode(image, cv::IMREAD_COLOR | cv::IMREAD_IGNORE_ORIENTATION);
     cv::Mat resized;
     std::vector<uint8_t> encoded;
     if (full.empty()) {
@@ -296,7 +314,7 @@ int main(int argc, char** argv) {
     for (const std::string& line : request->provenance) std::cerr << "  " << line << "\n";
   }
   const int indent = vm.count("pretty") != 0 ? 2 : -1;
-  if (vm.count("dry-run") != 0) {
+  if (dry_run) {
     std::cout << request->request.dump(indent) << "\n";
     return 0;
   }
@@ -338,11 +356,21 @@ int main(int argc, char** argv) {
               << "\n";
     return 1;
   }
-  std::cerr << Summary(body.is_object() ? body : json::object(), answer->elapsed_ms)
+  if (!body.is_object() || !body.contains("pose") || !body.contains("quality")) {
+    std::cerr << "citypose-client: the HTTP 200 answer is not a LocalizeResponse: is " << server
+              << " a citypose server?\n";
+    return 3;
+  }
+  std::cerr << Summary(body, answer->elapsed_ms)
             << (answer->request_id.empty() ? "" : "; request " + answer->request_id) << "\n";
   if (!overlay_path.empty()) {
-    if (Status s = WriteAnswerOverlay(overlay_path, *url, call, body, image, request->camera);
-        !s.ok()) {
+    // The buildings' fetch gets what is left of the timeout.
+    client::LocalizeCallOptions rest = call;
+    rest.timeout_ms = timeout_ms - static_cast<int>(answer->elapsed_ms);
+    Status s = rest.timeout_ms > 0
+                   ? WriteAnswerOverlay(overlay_path, *url, rest, body, image, request->camera)
+                   : DeadlineExceededError("no time left of --timeout-ms for the buildings");
+    if (!s.ok()) {
       std::cerr << "citypose-client: --overlay: " << s.message() << "\n";
       return 4;
     }

@@ -68,16 +68,22 @@ class ExifReader {
     return value;
   }
 
-  // Degrees from a GPS degrees/minutes/seconds triple and its hemisphere reference.
+  // Degrees from a GPS degrees/minutes/seconds triple and its hemisphere reference, which
+  // must be there: without it a southern or western photo would land a hemisphere away.
   std::optional<double> GpsAngle(ExifTag value_tag, ExifTag ref_tag, const char* name,
-                                 char negative_ref, double limit) const {
+                                 const char* ref_name, const char* refs, double limit) const {
     std::optional<double> d = Rational(EXIF_IFD_GPS, value_tag, name, 0, 3);
     std::optional<double> m = Rational(EXIF_IFD_GPS, value_tag, name, 1, 3);
     std::optional<double> s = Rational(EXIF_IFD_GPS, value_tag, name, 2, 3);
     if (!d || !m || !s) return std::nullopt;
     double deg = *d + *m / 60.0 + *s / 3600.0;
-    const std::optional<std::string> ref = Ascii(EXIF_IFD_GPS, ref_tag, name);
-    if (ref && !ref->empty() && (*ref)[0] == negative_ref) deg = -deg;
+    const std::optional<std::string> ref = Ascii(EXIF_IFD_GPS, ref_tag, ref_name);
+    if (!ref || ref->size() != 1 || (ref->front() != refs[0] && ref->front() != refs[1])) {
+      notes_->push_back(std::string("EXIF ") + ref_name + " is missing or not " + refs[0] + " or " +
+                        refs[1] + "; " + name + " not used");
+      return std::nullopt;
+    }
+    if (ref->front() == refs[1]) deg = -deg;
     if (!(std::abs(deg) <= limit)) {
       notes_->push_back(std::string("EXIF ") + name + " is out of range; not used");
       return std::nullopt;
@@ -123,13 +129,18 @@ void ReadMapillaryDescription(const std::string& description, PhotoMetadata* out
   if (!j.contains("MAPCompassHeading") && !j.contains("MAPAccelerometerVector")) return;
   if (!out->heading_deg) {
     if (const auto compass = j.find("MAPCompassHeading"); compass != j.end()) {
+      // Core Location's conventions: a negative heading is "not determined", a negative
+      // accuracy an invalid heading.
       const std::optional<double> heading = FiniteNumber(*compass, "TrueHeading");
-      if (heading && *heading >= -360.0 && *heading <= 720.0) {
-        out->heading_deg = std::fmod(std::fmod(*heading, 360.0) + 360.0, 360.0);
-        const std::optional<double> accuracy = FiniteNumber(*compass, "AccuracyDegrees");
+      const std::optional<double> accuracy = FiniteNumber(*compass, "AccuracyDegrees");
+      if (heading && *heading >= 0.0 && *heading <= 360.0 && !(accuracy && *accuracy < 0.0)) {
+        out->heading_deg = std::fmod(*heading, 360.0);
+        out->heading_source = "Mapillary MAPCompassHeading.TrueHeading";
         if (accuracy && *accuracy > 0.0 && *accuracy <= 180.0) out->heading_accuracy_deg = accuracy;
       } else {
-        out->notes.push_back("MAPCompassHeading.TrueHeading missing or out of range; not used");
+        out->notes.push_back(
+            "MAPCompassHeading.TrueHeading is missing, out of [0, 360] or marked invalid by a "
+            "negative AccuracyDegrees; not used");
       }
     }
   }
@@ -177,12 +188,12 @@ PhotoMetadata ReadPhotoMetadata(std::string_view file_bytes) {
   out.has_exif = true;
   const ExifReader exif(data.get(), &out.notes);
 
-  out.latitude_deg =
-      exif.GpsAngle(static_cast<ExifTag>(EXIF_TAG_GPS_LATITUDE),
-                    static_cast<ExifTag>(EXIF_TAG_GPS_LATITUDE_REF), "GPSLatitude", 'S', 90.0);
-  out.longitude_deg =
-      exif.GpsAngle(static_cast<ExifTag>(EXIF_TAG_GPS_LONGITUDE),
-                    static_cast<ExifTag>(EXIF_TAG_GPS_LONGITUDE_REF), "GPSLongitude", 'W', 180.0);
+  out.latitude_deg = exif.GpsAngle(static_cast<ExifTag>(EXIF_TAG_GPS_LATITUDE),
+                                   static_cast<ExifTag>(EXIF_TAG_GPS_LATITUDE_REF), "GPSLatitude",
+                                   "GPSLatitudeRef", "NS", 90.0);
+  out.longitude_deg = exif.GpsAngle(static_cast<ExifTag>(EXIF_TAG_GPS_LONGITUDE),
+                                    static_cast<ExifTag>(EXIF_TAG_GPS_LONGITUDE_REF),
+                                    "GPSLongitude", "GPSLongitudeRef", "EW", 180.0);
   if (out.latitude_deg.has_value() != out.longitude_deg.has_value()) {
     out.notes.push_back("EXIF has only one of GPSLatitude and GPSLongitude; neither used");
     out.latitude_deg.reset();
@@ -203,11 +214,15 @@ PhotoMetadata ReadPhotoMetadata(std::string_view file_bytes) {
           EXIF_IFD_GPS, static_cast<ExifTag>(EXIF_TAG_GPS_IMG_DIRECTION), "GPSImgDirection")) {
     const std::optional<std::string> ref = exif.Ascii(
         EXIF_IFD_GPS, static_cast<ExifTag>(EXIF_TAG_GPS_IMG_DIRECTION_REF), "GPSImgDirectionRef");
-    if (ref && !ref->empty() && (*ref)[0] == 'M') {
+    if (!ref || *ref != "T") {
       out.notes.push_back(
-          "EXIF GPSImgDirection is magnetic (ref M): needs the local declination; not used");
+          ref && *ref == "M"
+              ? "EXIF GPSImgDirection is magnetic (ref M): needs the local declination; not used"
+              : "EXIF GPSImgDirectionRef is missing or not T (true north); GPSImgDirection not "
+                "used");
     } else if (*direction >= 0.0 && *direction <= 360.0) {
       out.heading_deg = std::fmod(*direction, 360.0);
+      out.heading_source = "EXIF GPSImgDirection";
     } else {
       out.notes.push_back("EXIF GPSImgDirection is out of [0, 360]; not used");
     }

@@ -30,6 +30,7 @@ struct PhotoMetadata {
   // GPSImgDirectionRef "T", else Mapillary's MAPCompassHeading.TrueHeading. A magnetic
   // direction ("M") is not used: converting it needs the declination at the place and date.
   std::optional<double> heading_deg;
+  std::string heading_source;                  // which of the two, for --explain
   std::optional<double> heading_accuracy_deg;  // Mapillary's MAPCompassHeading.AccuracyDegrees
   // Gravity in the device's axes (iOS Core Motion: x right, y up along the screen's long side
   // in portrait, z out of the screen), in g: Mapillary's MAPAccelerometerVector.

@@ -62,8 +62,12 @@ std::vector<ExifTag> PhoneGpsTags() {
   };
 }
 
-TEST(ReadPhotoMetadata, ReadsTheStandardGpsDirectionFocalAndOrientationTags) {
-  const PhotoMetadata m = ReadPhotoMetadata(JpegWithExif(PlainJpeg(), PhoneGpsTags()));
+class ReadPhotoMetadataByteOrder : public ::testing::TestWithParam<bool> {};
+
+// Both TIFF byte orders: many cameras write big-endian ("MM") EXIF.
+TEST_P(ReadPhotoMetadataByteOrder, ReadsTheStandardGpsDirectionFocalAndOrientationTags) {
+  const PhotoMetadata m =
+      ReadPhotoMetadata(JpegWithExif(PlainJpeg(), PhoneGpsTags(), /*big_endian=*/GetParam()));
   EXPECT_TRUE(m.has_exif);
   ASSERT_TRUE(m.latitude_deg && m.longitude_deg);
   EXPECT_NEAR(*m.latitude_deg, 40.0 + 43.0 / 60 + 13.2 / 3600, 1e-12);
@@ -85,17 +89,56 @@ TEST(ReadPhotoMetadata, ReadsTheStandardGpsDirectionFocalAndOrientationTags) {
   EXPECT_TRUE(m.notes.empty()) << m.notes.front();
 }
 
+INSTANTIATE_TEST_SUITE_P(LittleAndBigEndian, ReadPhotoMetadataByteOrder, ::testing::Bool());
+
+TEST(ReadPhotoMetadata, MissingOrUnknownReferencesAreNotGuessed) {
+  using namespace testing_exif;
+  // No hemisphere for the longitude: a western photo must not land in the east.
+  PhotoMetadata m = ReadPhotoMetadata(JpegWithExif(
+      PlainJpeg(),
+      {Ascii(kIfdGps, 0x0001, "N"), Rationals(kIfdGps, 0x0002, {{40, 1}, {43, 1}, {132, 10}}),
+       Rationals(kIfdGps, 0x0004, {{73, 1}, {59, 1}, {204, 10}}),
+       Rationals(kIfdGps, 0x0011, {{90, 1}})}));  // no direction ref
+  EXPECT_FALSE(m.latitude_deg);
+  EXPECT_FALSE(m.longitude_deg);
+  EXPECT_FALSE(m.heading_deg);
+  EXPECT_TRUE(AnyNoteHas(m, "GPSLongitudeRef is missing"));
+  EXPECT_TRUE(AnyNoteHas(m, "GPSImgDirectionRef is missing or not T"));
+  m = ReadPhotoMetadata(JpegWithExif(
+      PlainJpeg(),
+      {Ascii(kIfdGps, 0x0001, "Q"), Rationals(kIfdGps, 0x0002, {{1, 1}, {0, 1}, {0, 1}}),
+       Ascii(kIfdGps, 0x0003, "E"), Rationals(kIfdGps, 0x0004, {{1, 1}, {0, 1}, {0, 1}})}));
+  EXPECT_FALSE(m.latitude_deg);
+  EXPECT_TRUE(AnyNoteHas(m, "GPSLatitudeRef is missing or not N or S"));
+}
+
+TEST(ReadPhotoMetadata, CoreLocationsInvalidHeadingsAreNotUsed) {
+  using namespace testing_exif;
+  for (const char* description :
+       {R"({"MAPCompassHeading":{"TrueHeading":-1,"AccuracyDegrees":10}})",
+        R"({"MAPCompassHeading":{"TrueHeading":120,"AccuracyDegrees":-1}})",
+        R"({"MAPCompassHeading":{"TrueHeading":361}})"}) {
+    SCOPED_TRACE(description);
+    const PhotoMetadata m =
+        ReadPhotoMetadata(JpegWithExif(PlainJpeg(), {Ascii(kIfd0, 0x010e, description)}));
+    EXPECT_FALSE(m.heading_deg);
+    EXPECT_FALSE(m.heading_accuracy_deg);
+    EXPECT_TRUE(AnyNoteHas(m, "TrueHeading is missing, out of [0, 360] or marked invalid"));
+  }
+}
+
 TEST(ReadPhotoMetadata, RefusesMagneticDirectionsAndMalformedFieldsWithANote) {
   using namespace testing_exif;
   const PhotoMetadata m = ReadPhotoMetadata(JpegWithExif(
-      PlainJpeg(), {
-                       Ascii(kIfdGps, 0x0001, "N"),
-                       Short(kIfdGps, 0x0002, 40),  // latitude as a SHORT: wrong format
-                       Rationals(kIfdGps, 0x0004, {{73, 1}, {59, 1}, {204, 10}}),
-                       Ascii(kIfdGps, 0x0010, "M"), Rationals(kIfdGps, 0x0011, {{100, 1}}),
-                       Rationals(kIfdExif, 0x920a, {{4, 0}}),  // zero denominator
-                       Short(kIfd0, 0x0112, 9),                // no such orientation
-                   }));
+      PlainJpeg(),
+      {
+          Ascii(kIfdGps, 0x0001, "N"),
+          Short(kIfdGps, 0x0002, 40),  // latitude as a SHORT: wrong format
+          Ascii(kIfdGps, 0x0003, "W"), Rationals(kIfdGps, 0x0004, {{73, 1}, {59, 1}, {204, 10}}),
+          Ascii(kIfdGps, 0x0010, "M"), Rationals(kIfdGps, 0x0011, {{100, 1}}),
+          Rationals(kIfdExif, 0x920a, {{4, 0}}),  // zero denominator
+          Short(kIfd0, 0x0112, 9),                // no such orientation
+      }));
   EXPECT_FALSE(m.latitude_deg);
   EXPECT_FALSE(m.longitude_deg);  // one coordinate alone is not a position
   EXPECT_FALSE(m.heading_deg);
@@ -110,9 +153,10 @@ TEST(ReadPhotoMetadata, RefusesMagneticDirectionsAndMalformedFieldsWithANote) {
 
 TEST(ReadPhotoMetadata, OutOfRangeCoordinatesAreNotUsed) {
   using namespace testing_exif;
-  const PhotoMetadata m = ReadPhotoMetadata(
-      JpegWithExif(PlainJpeg(), {Rationals(kIfdGps, 0x0002, {{95, 1}, {0, 1}, {0, 1}}),
-                                 Rationals(kIfdGps, 0x0004, {{10, 1}, {0, 1}, {0, 1}})}));
+  const PhotoMetadata m = ReadPhotoMetadata(JpegWithExif(
+      PlainJpeg(),
+      {Ascii(kIfdGps, 0x0001, "N"), Rationals(kIfdGps, 0x0002, {{95, 1}, {0, 1}, {0, 1}}),
+       Ascii(kIfdGps, 0x0003, "E"), Rationals(kIfdGps, 0x0004, {{10, 1}, {0, 1}, {0, 1}})}));
   EXPECT_FALSE(m.latitude_deg);
   EXPECT_TRUE(AnyNoteHas(m, "GPSLatitude is out of range"));
 }

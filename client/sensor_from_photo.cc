@@ -58,20 +58,28 @@ constexpr FieldName kEstimate{"estimate", "estimate"};
 constexpr FieldName kDeadline{"deadlineMs", "deadline_ms"};
 constexpr FieldName kDiagnostics{"returnDiagnostics", "return_diagnostics"};
 
+enum class Source { kNone, kUser, kFile, kPhoto };
+
 // Sets `name` from the first source that has a value: the user, else (when the request file
-// does not already give it) the photo. Records where it came from.
-void Fill(json& object, FieldName name, const std::string& path, std::optional<double> user,
-          std::optional<double> photo, const std::string& photo_source,
-          std::vector<std::string>* provenance) {
+// does not already give it) the photo. Records where it came from, and returns it.
+Source Fill(json& object, FieldName name, const std::string& path, std::optional<double> user,
+            std::optional<double> photo, const std::string& photo_source,
+            std::vector<std::string>* provenance) {
   if (user) {
     Set(object, name, *user);
     provenance->push_back(path + ": command line");
-  } else if (Has(object, name)) {
+    return Source::kUser;
+  }
+  if (Has(object, name)) {
     provenance->push_back(path + ": request file");
-  } else if (photo) {
+    return Source::kFile;
+  }
+  if (photo) {
     Set(object, name, *photo);
     provenance->push_back(path + ": " + photo_source);
+    return Source::kPhoto;
   }
+  return Source::kNone;
 }
 
 // A quaternion orientation from the request file as heading/pitch/roll, so that single angles
@@ -131,10 +139,12 @@ StatusOr<PhotoRequest> BuildLocalizeRequest(const PhotoMetadata& photo, int widt
   std::vector<std::string>& provenance = out.provenance;
 
   json& sensor = Child(request, kSensor);
-  Fill(sensor, kLatitude, "sensor.latitude", overrides.latitude_deg, photo.latitude_deg,
-       "EXIF GPSLatitude", &provenance);
-  Fill(sensor, kLongitude, "sensor.longitude", overrides.longitude_deg, photo.longitude_deg,
-       "EXIF GPSLongitude", &provenance);
+  const Source latitude = Fill(sensor, kLatitude, "sensor.latitude", overrides.latitude_deg,
+                               photo.latitude_deg, "EXIF GPSLatitude", &provenance);
+  const Source longitude = Fill(sensor, kLongitude, "sensor.longitude", overrides.longitude_deg,
+                                photo.longitude_deg, "EXIF GPSLongitude", &provenance);
+  // An accuracy describes one fix: the photo's only goes with the photo's position.
+  const bool position_from_photo = latitude == Source::kPhoto && longitude == Source::kPhoto;
   if (!Has(sensor, kLatitude) || !Has(sensor, kLongitude)) {
     return InvalidArgumentError(
         "the photo has no GPS position (EXIF GPSLatitude/GPSLongitude): give --lat and --lon, "
@@ -144,6 +154,7 @@ StatusOr<PhotoRequest> BuildLocalizeRequest(const PhotoMetadata& photo, int widt
        "", &provenance);
 
   json& orientation = Child(sensor, kOrientation);
+  bool heading_from_photo = false;
   const bool angles_given = overrides.heading_deg || overrides.pitch_deg || overrides.roll_deg;
   if (Has(orientation, kQuaternion)) {
     if (angles_given && !QuaternionToAngles(orientation)) {
@@ -172,11 +183,9 @@ StatusOr<PhotoRequest> BuildLocalizeRequest(const PhotoMetadata& photo, int widt
         provenance.push_back("note: accelerometer not used: the phone was held flat");
       }
     }
-    const std::string heading_source = photo.heading_deg && photo.heading_accuracy_deg
-                                           ? "Mapillary MAPCompassHeading"
-                                           : "EXIF GPSImgDirection";
-    Fill(orientation, kHeading, "sensor.orientation.headingDeg", overrides.heading_deg,
-         photo.heading_deg, heading_source, &provenance);
+    heading_from_photo =
+        Fill(orientation, kHeading, "sensor.orientation.headingDeg", overrides.heading_deg,
+             photo.heading_deg, photo.heading_source, &provenance) == Source::kPhoto;
     Fill(orientation, kPitch, "sensor.orientation.pitchDeg", overrides.pitch_deg, pitch,
          "accelerometer (MAPAccelerometerVector)", &provenance);
     Fill(orientation, kRoll, "sensor.orientation.rollDeg", overrides.roll_deg, roll,
@@ -196,10 +205,11 @@ StatusOr<PhotoRequest> BuildLocalizeRequest(const PhotoMetadata& photo, int widt
     }
   }
   Fill(sensor, kAccuracy, "sensor.horizontalAccuracyM", overrides.horizontal_accuracy_m,
-       photo.horizontal_accuracy_m,
+       position_from_photo ? photo.horizontal_accuracy_m : std::nullopt,
        "GPS accuracy (EXIF GPSHPositioningError or MAPGPSAccuracyMeters)", &provenance);
   Fill(sensor, kHeadingAccuracy, "sensor.headingAccuracyDeg", overrides.heading_accuracy_deg,
-       photo.heading_accuracy_deg, "Mapillary MAPCompassHeading.AccuracyDegrees", &provenance);
+       heading_from_photo ? photo.heading_accuracy_deg : std::nullopt,
+       "Mapillary MAPCompassHeading.AccuracyDegrees", &provenance);
 
   if (overrides.fx) {
     Set(request, kIntrinsics, json{{"fx", *overrides.fx}, {"fy", *overrides.fx}});

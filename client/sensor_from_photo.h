@@ -18,7 +18,8 @@
 
 namespace citypose::client {
 
-// Values the user gives explicitly; each wins over the request file and the photo.
+// Values the user gives explicitly; each wins over the request file and the photo. The photo's
+// accuracies are only used with the photo's own position and heading.
 struct RequestOverrides {
   std::optional<double> latitude_deg;
   std::optional<double> longitude_deg;
@@ -28,7 +29,9 @@ struct RequestOverrides {
   std::optional<double> roll_deg;
   std::optional<double> horizontal_accuracy_m;
   std::optional<double> heading_accuracy_deg;
-  std::optional<double> fx;  // pixels of the uploaded image (fy = fx, principal point centred)
+  // Pixels of the photo as given (turned upright when its EXIF orientation says so; the client
+  // scales it when it resizes the photo); fy = fx, principal point centred.
+  std::optional<double> fx;
   std::optional<double> horizontal_fov_deg;
   std::optional<std::string> estimate;  // "POSE" or "ORIENTATION"
   std::optional<int> deadline_ms;

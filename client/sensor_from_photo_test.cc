@@ -39,6 +39,7 @@ PhotoMetadata PhoneMetadata() {
   m.latitude_deg = 40.7203;
   m.longitude_deg = -73.989;
   m.heading_deg = 130.0;
+  m.heading_source = "Mapillary MAPCompassHeading.TrueHeading";
   m.heading_accuracy_deg = 15.0;
   m.horizontal_accuracy_m = 8.0;
   m.focal_length_35mm = 28.0;
@@ -170,6 +171,25 @@ TEST(BuildLocalizeRequest, FlagsBeatTheRequestFileWhichBeatsThePhoto) {
   EXPECT_TRUE(data.return_diagnostics);
 }
 
+TEST(BuildLocalizeRequest, ThePhotosAccuraciesOnlyGoWithThePhotosOwnValues) {
+  RequestOverrides where;
+  where.latitude_deg = 47.0;
+  where.longitude_deg = 8.0;
+  StatusOr<PhotoRequest> r = BuildLocalizeRequest(PhoneMetadata(), 1024, 768, nullptr, where);
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  wire::LocalizeRequestData data = Parse(r->request);
+  EXPECT_FALSE(data.sensor.horizontal_accuracy_m);    // the photo's 8 m was for its own fix
+  EXPECT_EQ(data.sensor.heading_accuracy_deg, 15.0);  // the heading is still the photo's
+
+  RequestOverrides heading;
+  heading.heading_deg = 10.0;
+  r = BuildLocalizeRequest(PhoneMetadata(), 1024, 768, nullptr, heading);
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  data = Parse(r->request);
+  EXPECT_EQ(data.sensor.horizontal_accuracy_m, 8.0);
+  EXPECT_FALSE(data.sensor.heading_accuracy_deg);
+}
+
 TEST(UseIntrinsics, TheServerResolvesTheResizedCameraExactly) {
   StatusOr<PhotoRequest> r = BuildLocalizeRequest(PhoneMetadata(), 4032, 3024, nullptr, {});
   ASSERT_TRUE(r.ok()) << r.status().message();
@@ -225,6 +245,28 @@ TEST(BuildLocalizeRequest, SaysWhatIsMissingAndHowToGiveIt) {
   EXPECT_FALSE(BuildLocalizeRequest(none, 640, 480, &not_an_object, where).ok());
 }
 
+// The vertical vanishing point of a photo's lines, searched from a level prior at `heading` (so
+// no accelerometer reading can steer it): the camera's pitch and roll by its own pixels.
+std::optional<VerticalEstimate> VerticalFromLines(cv::Mat photo, PinholeCamera camera,
+                                                  double heading_deg) {
+  // Lines at about 1024 px, like the server's orientation stage.
+  const double scale = 1024.0 / std::max(photo.cols, photo.rows);
+  if (scale < 1.0) {
+    cv::resize(photo, photo, {}, scale, scale, cv::INTER_AREA);
+    camera = camera.Scaled(scale);
+  }
+  StatusOr<std::vector<LineSegment>> segments = DetectLineSegments(photo, {});
+  if (!segments.ok()) return std::nullopt;
+  VerticalOptions wide;
+  wide.drop_below_horizon = false;
+  wide.candidate_angle_deg = 30.0;
+  wide.max_correction_deg = 35.0;
+  StatusOr<VerticalEstimate> vertical = EstimateVerticalVanishingPoint(
+      *segments, camera, WorldFromCamFromHeadingPitchRoll({heading_deg, 0.0, 0.0}), wide);
+  if (!vertical.ok() || !vertical->found) return std::nullopt;
+  return *vertical;
+}
+
 // The Mapillary app's accelerometer on the real photos of ../shared/data/photos against the
 // photos' own vertical lines: the vertical vanishing point, searched from a level prior (so the
 // accelerometer cannot steer it), must agree with the gravity the request carries. This pins
@@ -249,23 +291,10 @@ TEST(BuildLocalizeRequest, RealPhotosGravityAgreesWithTheirVerticalLines) {
     StatusOr<PhotoRequest> r = BuildLocalizeRequest(metadata, photo.cols, photo.rows, nullptr, {});
     ASSERT_TRUE(r.ok()) << r.status().message();
     const wire::LocalizeRequestData data = Parse(r->request);
-    auto camera = wire::ResolveIntrinsics(data.intrinsics, photo.cols, photo.rows);
-    ASSERT_TRUE(camera.ok());
-    // Lines at about 1024 px, like the server's orientation stage.
-    const double scale = 1024.0 / std::max(photo.cols, photo.rows);
-    if (scale < 1.0) cv::resize(photo, photo, {}, scale, scale, cv::INTER_AREA);
-    const PinholeCamera cam = scale < 1.0 ? camera->Scaled(scale) : *camera;
-    StatusOr<std::vector<LineSegment>> segments = DetectLineSegments(photo, {});
-    ASSERT_TRUE(segments.ok());
     const HeadingPitchRoll sensor = HeadingPitchRollFromWorldFromCam(data.sensor.world_from_cam);
-    VerticalOptions wide;
-    wide.drop_below_horizon = false;
-    wide.candidate_angle_deg = 30.0;
-    wide.max_correction_deg = 35.0;
-    StatusOr<VerticalEstimate> vertical = EstimateVerticalVanishingPoint(
-        *segments, cam, WorldFromCamFromHeadingPitchRoll({sensor.heading_deg, 0.0, 0.0}), wide);
-    ASSERT_TRUE(vertical.ok());
-    if (!vertical->found) continue;
+    const std::optional<VerticalEstimate> vertical =
+        VerticalFromLines(photo, r->camera, sensor.heading_deg);
+    if (!vertical) continue;
     ++compared;
     const Eigen::Vector3d up_from_gravity =
         data.sensor.world_from_cam.transpose() * Eigen::Vector3d::UnitZ();
@@ -282,6 +311,52 @@ TEST(BuildLocalizeRequest, RealPhotosGravityAgreesWithTheirVerticalLines) {
   ASSERT_GE(compared, 9) << "too few photos gave a vertical vanishing point";
   std::sort(errors.begin(), errors.end());
   EXPECT_LT(errors[errors.size() / 2], 3.5);
+}
+
+// The roll sign on real pixels: a Mapillary photo turned as if the phone had been rolled 12
+// degrees, right side down (the scene turns counter-clockwise in the image), and the
+// accelerometer reading that roll gives (in the app's landscape hold the image's right is the
+// phone's top, +y, so the top dips: gravity turns from +x towards +y). The lines and the request
+// must both say about +12; a wrong roll sign in the device mapping says -12.
+TEST(BuildLocalizeRequest, RealPhotoRolledByTwelveDegreesRollsTheRequestTheSameWay) {
+  if (!fs::exists(kPhotos / "lund" / "16.jpg")) {
+    GTEST_SKIP() << "no " << kPhotos << " (the shared data is not beside the checkout)";
+  }
+  constexpr double kRollDeg = 12.0;
+  for (const char* name : {"lund/16.jpg", "berlin/02.jpg"}) {
+    SCOPED_TRACE(name);
+    PhotoMetadata metadata = ReadPhotoMetadata(ReadFile(kPhotos / name));
+    ASSERT_TRUE(metadata.down_in_device);
+    cv::Mat photo = cv::imread((kPhotos / name).string(), cv::IMREAD_COLOR);
+    ASSERT_FALSE(photo.empty());
+    if (photo.cols > 1024) cv::resize(photo, photo, {1024, 768}, 0, 0, cv::INTER_AREA);
+    // Magnified 1.3 x so the turned photo has no empty corners (their edges would be lines).
+    constexpr double kZoom = 1.3;
+    const cv::Mat turn = cv::getRotationMatrix2D(
+        cv::Point2f((photo.cols - 1) / 2.0f, (photo.rows - 1) / 2.0f), kRollDeg, kZoom);
+    cv::Mat rolled;
+    cv::warpAffine(photo, rolled, turn, photo.size(), cv::INTER_LINEAR);
+    const Eigen::Vector3d g = *metadata.down_in_device;
+    const double r = kRollDeg * M_PI / 180.0;
+    metadata.down_in_device = Eigen::Vector3d(g.x() * std::cos(r) - g.y() * std::sin(r),
+                                              g.x() * std::sin(r) + g.y() * std::cos(r), g.z());
+    RequestOverrides zoomed;
+    zoomed.fx = kZoom * FocalPixelsFrom35mm(*metadata.focal_length_35mm, photo.cols, photo.rows);
+    StatusOr<PhotoRequest> request =
+        BuildLocalizeRequest(metadata, rolled.cols, rolled.rows, nullptr, zoomed);
+    ASSERT_TRUE(request.ok()) << request.status().message();
+    const HeadingPitchRoll sent =
+        HeadingPitchRollFromWorldFromCam(Parse(request->request).sensor.world_from_cam);
+    const std::optional<VerticalEstimate> vertical =
+        VerticalFromLines(rolled, request->camera, sent.heading_deg);
+    ASSERT_TRUE(vertical);
+    const HeadingPitchRoll lines = HeadingPitchRollFromWorldFromCam(vertical->world_from_cam);
+    std::printf("%-14s rolled %.0f deg: request roll %6.2f, lines roll %6.2f\n", name, kRollDeg,
+                sent.roll_deg, lines.roll_deg);
+    EXPECT_GT(sent.roll_deg, 9.0);
+    EXPECT_GT(lines.roll_deg, 9.0);
+    EXPECT_NEAR(sent.roll_deg, lines.roll_deg, 3.0);
+  }
 }
 
 }  // namespace

@@ -181,10 +181,8 @@ Status WriteOverlay(const std::string& path, const server::CityMapBackend& backe
   overlay.ellipse_semi_major_m = ellipse.semi_major_m;
   overlay.ellipse_semi_minor_m = ellipse.semi_minor_m;
   overlay.ellipse_major_axis_heading_deg = ellipse.major_axis_heading_deg;
-  char label[96];
-  std::snprintf(label, sizeof(label), "%s, confidence %.2f, +-%.1f m (1 sigma)",
-                LocalizeStatusName(result.status), result.confidence, ellipse.semi_major_m);
-  overlay.estimate_label = label;
+  overlay.estimate_label =
+      EstimateLegend(LocalizeStatusName(result.status), result.confidence, ellipse.semi_major_m);
   StatusOr<cv::Mat> out = DrawPoseOverlay(photo, camera, *buildings, overlay);
   if (!out.ok()) return out.status();
   // imwrite throws for an extension it has no writer for, and returns false for a bad path.

@@ -117,6 +117,17 @@ void DrawMapInset(const SceneModel& model, const PinholeCamera& camera, const Ca
 
 }  // namespace
 
+std::string EstimateLegend(const std::string& status, double confidence, double accuracy_m) {
+  char label[160];
+  if (std::isfinite(accuracy_m)) {
+    std::snprintf(label, sizeof(label), "%s, confidence %.2f, +-%.1f m (1 sigma)", status.c_str(),
+                  confidence, accuracy_m);
+  } else {
+    std::snprintf(label, sizeof(label), "%s, confidence %.2f", status.c_str(), confidence);
+  }
+  return label;
+}
+
 StatusOr<cv::Mat> DrawPoseOverlay(const cv::Mat& photo, const PinholeCamera& camera,
                                   const std::vector<Building>& buildings,
                                   const PoseOverlay& overlay) {

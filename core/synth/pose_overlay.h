@@ -39,6 +39,10 @@ struct PoseOverlay {
   std::string estimate_label;
 };
 
+// The legend's estimate line both tools write: "LOCALIZED, confidence 0.99, +-0.4 m (1 sigma)";
+// without the accuracy part when `accuracy_m` is not finite.
+std::string EstimateLegend(const std::string& status, double confidence, double accuracy_m);
+
 // `photo` 8-bit grey or BGR of `camera`'s size; `buildings` round the sensor (450 m covers what
 // the outline draws). InvalidArgument for a photo or camera that do not match.
 StatusOr<cv::Mat> DrawPoseOverlay(const cv::Mat& photo, const PinholeCamera& camera,

@@ -1,8 +1,8 @@
 // citypose-server as a real process on an ephemeral port: the README's curl examples (run
 // verbatim apart from the port), and SIGTERM / SIGINT draining to exit status 0.
 
-#include <gmock/gmock.h>
 #include <google/protobuf/util/json_util.h>
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/wait.h>
@@ -16,6 +16,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <sstream>
 #include <thread>
 
@@ -49,9 +50,8 @@ class ServerProcess {
     WriteTestCityOsm(map_);
     const std::string port_file = (dir_ / "port").string();
     fs::remove(port_file);
-    std::vector<std::string> args = {
-        CITYPOSE_SERVER_BINARY, "--map",  map_, "--port", "0", "--listen", "127.0.0.1",
-        "--port-file",          port_file};
+    std::vector<std::string> args = {CITYPOSE_SERVER_BINARY, "--map", map_, "--port", "0",
+                                     "--listen", "127.0.0.1", "--port-file", port_file};
     args.insert(args.end(), extra_args.begin(), extra_args.end());
     log_ = (dir_ / "server.log").string();
     pid_ = fork();
@@ -145,53 +145,44 @@ TEST(ServerProcessTest, ReadmeCurlExamples) {
 
   // JSON with a base64 image.
   EXPECT_EQ(Shell(cd + "curl -s" + status +
-                  "-H 'Content-Type: application/json' "
-                  "--data-binary @proto/examples/localize_request.json " +
-                  base + "/v1/localize"),
-            "200")
-      << ReadFile(out);
+                "-H 'Content-Type: application/json' "
+                "--data-binary @proto/examples/localize_request.json " + base + "/v1/localize"),
+            "200") << ReadFile(out);
   v1::LocalizeResponse response;
   EXPECT_TRUE(ParsesAs(ReadFile(out), &response));
   EXPECT_NE(response.quality().status(), v1::Quality::STATUS_UNSPECIFIED);
 
   // The quaternion + field-of-view example, on the alias.
   EXPECT_EQ(Shell(cd + "curl -s" + status +
-                  "-H 'Content-Type: application/json' "
-                  "--data-binary @proto/examples/localize_request_quaternion.json " +
-                  base + "/localize"),
-            "200")
-      << ReadFile(out);
+                "-H 'Content-Type: application/json' "
+                "--data-binary @proto/examples/localize_request_quaternion.json " + base + "/localize"),
+            "200") << ReadFile(out);
   EXPECT_TRUE(ParsesAs(ReadFile(out), &response));
 
   // multipart/form-data: the request JSON and the image file as two parts.
   EXPECT_EQ(Shell(cd + "curl -s" + status +
-                  "-F request=@proto/examples/localize_request_multipart_part.json "
-                  "-F image=@proto/examples/photo.png " +
-                  base + "/v1/localize"),
-            "200")
-      << ReadFile(out);
+                "-F request=@proto/examples/localize_request_multipart_part.json "
+                "-F image=@proto/examples/photo.png " + base + "/v1/localize"),
+            "200") << ReadFile(out);
   EXPECT_TRUE(ParsesAs(ReadFile(out), &response));
 
   // A real-sized JPEG through multipart, with Expect: 100-continue (curl sends it for large
   // bodies) and a caller-chosen request id.
   const std::string photo = (server.dir() / "photo.jpg").string();
-  { std::ofstream(photo, std::ios::binary) << TestPhoto(1280, 960, ".jpg"); }
+  {
+    std::ofstream(photo, std::ios::binary) << TestPhoto(1280, 960, ".jpg");
+  }
   const std::string headers = (server.dir() / "headers.txt").string();
-  EXPECT_EQ(Shell(cd + "curl -s -D " + headers + status +
-                  "-H 'X-Request-Id: readme-1' "
-                  "-F request=@proto/examples/localize_request_multipart_part.json "
-                  "-F image=@" +
-                  photo + " " + base + "/v1/localize"),
-            "200")
-      << ReadFile(out);
+  EXPECT_EQ(Shell(cd + "curl -s -D " + headers + status + "-H 'X-Request-Id: readme-1' "
+                "-F request=@proto/examples/localize_request_multipart_part.json "
+                "-F image=@" + photo + " " + base + "/v1/localize"),
+            "200") << ReadFile(out);
   EXPECT_TRUE(ParsesAs(ReadFile(out), &response));
   EXPECT_THAT(ReadFile(headers), HasSubstr("X-Request-Id: readme-1"));
 
   // Errors keep their shape over curl too.
-  EXPECT_EQ(Shell(cd + "curl -s" + status +
-                  "-H 'Content-Type: application/json' "
-                  "--data-binary '{\"sensor\": {\"latitude\": 91}}' " +
-                  base + "/v1/localize"),
+  EXPECT_EQ(Shell(cd + "curl -s" + status + "-H 'Content-Type: application/json' "
+                "--data-binary '{\"sensor\": {\"latitude\": 91}}' " + base + "/v1/localize"),
             "400");
   v1::ErrorResponse error;
   EXPECT_TRUE(ParsesAs(ReadFile(out), &error));
@@ -216,8 +207,8 @@ TEST(ServerProcessTest, ReadmeCurlExamples) {
 TEST(ServerProcessTest, SigtermDrainsTheRequestInFlightAndExitsZero) {
   ServerProcess server;
   ASSERT_TRUE(server.Start({"--workers", "1", "--drain-seconds", "20"})) << server.log();
-  nlohmann::json request = nlohmann::json::parse(ReadFile(
-      fs::path(CITYPOSE_SOURCE_DIR) / "proto/examples/localize_request_multipart_part.json"));
+  nlohmann::json request = nlohmann::json::parse(
+      ReadFile(fs::path(CITYPOSE_SOURCE_DIR) / "proto/examples/localize_request_multipart_part.json"));
   request["image"] = wire::EncodeBase64(TestPhoto(640, 480, ".jpg"));
   const std::string body = request.dump();
 
@@ -225,8 +216,9 @@ TEST(ServerProcessTest, SigtermDrainsTheRequestInFlightAndExitsZero) {
   // when the signal came, so it is finished, not dropped.
   HttpConnection connection;
   ASSERT_TRUE(connection.Connect(server.port()));
-  ASSERT_TRUE(connection.Send(BuildRequest(
-      "POST", "/v1/localize", {{"Content-Type", "application/json"}}, "", body.size())));
+  ASSERT_TRUE(connection.Send(BuildRequest("POST", "/v1/localize",
+                                           {{"Content-Type", "application/json"}}, "",
+                                           body.size())));
   ASSERT_TRUE(connection.Send(body.substr(0, body.size() / 3)));
   std::this_thread::sleep_for(300ms);
   auto stopped = std::async(std::launch::async, [&] { return server.Stop(SIGTERM); });
@@ -293,7 +285,12 @@ TEST(ServerProcessTest, CityposeClientSendsAPhotoWithItsExifPose) {
   ASSERT_FALSE(drawn.empty());
   EXPECT_EQ(drawn.cols, 768);
   EXPECT_EQ(drawn.rows, 1024);
-  EXPECT_GT(cv::norm(drawn, cv::imread(photo, cv::IMREAD_COLOR), cv::NORM_L1), 0.0);
+  // Outline pixels of the sensor pose's model (red) between the legend and the map inset: only
+  // there when /v1/buildings gave buildings the overlay could draw.
+  const cv::Mat middle = drawn.rowRange(drawn.rows * 15 / 100, drawn.rows * 65 / 100);
+  cv::Mat red;
+  cv::inRange(middle, cv::Scalar(40, 40, 230), cv::Scalar(40, 40, 230), red);
+  EXPECT_GT(cv::countNonZero(red), 200);
   v1::LocalizeResponse response;
   ASSERT_TRUE(ParsesAs(ReadFile(out), &response));
   EXPECT_NEAR(response.sensor_pose().latitude(), 47.0, 1e-9);
@@ -320,6 +317,20 @@ TEST(ServerProcessTest, CityposeClientSendsAPhotoWithItsExifPose) {
                   "-F request=@" +
                   out + " -F image=@" + bare + " " + url + "/v1/localize"),
             "200");
+
+  // A dry run describes the file as it is (curl sends it unchanged): a large photo is not
+  // resized, so its intrinsics stay its own; a photo stored sideways is refused.
+  const std::string large = (dir / "large.jpg").string();
+  std::ofstream(large, std::ios::binary) << TestPhoto(2048, 1536, ".jpg");
+  EXPECT_EQ(run(large + " --lat 47.0 --lon 8.0 --heading 130 --fx 1800 --dry-run > " + out), 0);
+  const nlohmann::json dry = nlohmann::json::parse(ReadFile(out));
+  EXPECT_DOUBLE_EQ(dry["intrinsics"]["fx"].get<double>(), 1800.0);
+  EXPECT_FALSE(dry["intrinsics"].contains("cx"));
+  const std::string sideways = (dir / "sideways.jpg").string();
+  std::ofstream(sideways, std::ios::binary)
+      << JpegWithExif(TestPhoto(640, 480, ".jpg"), {Short(kIfd0, 0x0112, 6)});
+  EXPECT_EQ(run(sideways + " --lat 47.0 --lon 8.0 --heading 130 --hfov 63 --dry-run"), 2);
+  EXPECT_THAT(ReadFile(dir / "stderr.txt"), HasSubstr("stored sideways"));
 
   EXPECT_EQ(server.Stop(SIGTERM), 0);
   EXPECT_THAT(server.log(), HasSubstr("\"requestId\":\"client-1\""));
