@@ -120,14 +120,7 @@ Status WriteAnswerOverlay(const std::string& path, const client::ServerUrl& url,
   // As the server reads it: the stored pixels, EXIF orientation not applied.
   const cv::Mat photo = Decode(image, cv::IMREAD_COLOR | cv::IMREAD_IGNORE_ORIENTATION);
   if (photo.empty()) return InvalidArgumentError("cannot decode the photo for the overlay");
-  StatusOr<cv::Mat> drawn = DrawPoseOverlay(photo, camera, buildings->buildings, *overlay);
-  if (!drawn.ok()) return drawn.status();
-  try {
-    if (!cv::imwrite(path, *drawn)) return InternalError("cannot write " + path);
-  } catch (const cv::Exception& e) {
-    return InvalidArgumentError("cannot write " + path + ": " + e.what());
-  }
-  return Status::Ok();
+  return WritePoseOverlay(path, photo, camera, buildings->buildings, *overlay);
 }
 
 }  // namespace

@@ -183,15 +183,7 @@ Status WriteOverlay(const std::string& path, const server::CityMapBackend& backe
   overlay.ellipse_major_axis_heading_deg = ellipse.major_axis_heading_deg;
   overlay.estimate_label =
       EstimateLegend(LocalizeStatusName(result.status), result.confidence, ellipse.semi_major_m);
-  StatusOr<cv::Mat> out = DrawPoseOverlay(photo, camera, *buildings, overlay);
-  if (!out.ok()) return out.status();
-  // imwrite throws for an extension it has no writer for, and returns false for a bad path.
-  try {
-    if (!cv::imwrite(path, *out)) return InternalError("cannot write --overlay " + path);
-  } catch (const cv::Exception& e) {
-    return InvalidArgumentError("cannot write --overlay " + path + ": " + e.what());
-  }
-  return Status::Ok();
+  return WritePoseOverlay(path, photo, camera, *buildings, overlay);
 }
 
 // --- the request, the server's way ------------------------------------------------------------

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <numbers>
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <utility>
 
@@ -208,6 +209,19 @@ StatusOr<cv::Mat> DrawPoseOverlay(const cv::Mat& photo, const PinholeCamera& cam
     }
   }
   return out;
+}
+
+Status WritePoseOverlay(const std::string& path, const cv::Mat& photo, const PinholeCamera& camera,
+                        const std::vector<Building>& buildings, const PoseOverlay& overlay) {
+  StatusOr<cv::Mat> drawn = DrawPoseOverlay(photo, camera, buildings, overlay);
+  if (!drawn.ok()) return drawn.status();
+  // imwrite throws for an extension it has no writer for, and returns false for a bad path.
+  try {
+    if (!cv::imwrite(path, *drawn)) return InternalError("cannot write " + path);
+  } catch (const cv::Exception& e) {
+    return InvalidArgumentError("cannot write " + path + ": " + e.what());
+  }
+  return Status::Ok();
 }
 
 }  // namespace citypose

@@ -49,4 +49,9 @@ StatusOr<cv::Mat> DrawPoseOverlay(const cv::Mat& photo, const PinholeCamera& cam
                                   const std::vector<Building>& buildings,
                                   const PoseOverlay& overlay);
 
+// Draws it and writes it to `path` (PNG, JPEG, ... by its extension): InvalidArgument for an
+// extension OpenCV has no writer for, Internal when the file cannot be written.
+Status WritePoseOverlay(const std::string& path, const cv::Mat& photo, const PinholeCamera& camera,
+                        const std::vector<Building>& buildings, const PoseOverlay& overlay);
+
 }  // namespace citypose
