@@ -108,7 +108,9 @@ namespace {
 StatusOr<HttpAnswer> Exchange(const ServerUrl& url, http::request<http::string_body> request,
                               const LocalizeCallOptions& options) {
   if (options.timeout_ms <= 0) return InvalidArgumentError("timeout must be positive");
-  request.set(http::field::host, url.host + ":" + url.port);
+  // RFC 7230: an IPv6 literal goes in brackets in the Host header.
+  const bool ipv6 = url.host.find(':') != std::string::npos;
+  request.set(http::field::host, (ipv6 ? "[" + url.host + "]" : url.host) + ":" + url.port);
   request.set(http::field::user_agent, "citypose-client");
   request.set(http::field::accept, "application/json");
   if (!options.api_key.empty()) {
