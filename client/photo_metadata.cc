@@ -34,16 +34,27 @@ class ExifReader {
     return e;
   }
 
-  std::optional<double> Rational(ExifIfd ifd, ExifTag tag, const char* name, unsigned index = 0,
-                                 unsigned components = 1) const {
-    const ExifEntry* e = Entry(ifd, tag, EXIF_FORMAT_RATIONAL, components, name);
+  // The first `count` rationals of the entry, read and checked once (one note for a bad entry).
+  std::optional<std::vector<double>> Rationals(ExifIfd ifd, ExifTag tag, const char* name,
+                                               unsigned count) const {
+    const ExifEntry* e = Entry(ifd, tag, EXIF_FORMAT_RATIONAL, count, name);
     if (e == nullptr) return std::nullopt;
-    const ExifRational r = exif_get_rational(e->data + 8 * index, order_);
-    if (r.denominator == 0) {
-      notes_->push_back(std::string("EXIF ") + name + " has a zero denominator; not used");
-      return std::nullopt;
+    std::vector<double> values;
+    for (unsigned i = 0; i < count; ++i) {
+      const ExifRational r = exif_get_rational(e->data + 8 * i, order_);
+      if (r.denominator == 0) {
+        notes_->push_back(std::string("EXIF ") + name + " has a zero denominator; not used");
+        return std::nullopt;
+      }
+      values.push_back(static_cast<double>(r.numerator) / static_cast<double>(r.denominator));
     }
-    return static_cast<double>(r.numerator) / static_cast<double>(r.denominator);
+    return values;
+  }
+
+  std::optional<double> Rational(ExifIfd ifd, ExifTag tag, const char* name) const {
+    const std::optional<std::vector<double>> v = Rationals(ifd, tag, name, 1);
+    if (!v) return std::nullopt;
+    return v->front();
   }
 
   std::optional<int> Short(ExifIfd ifd, ExifTag tag, const char* name) const {
@@ -72,11 +83,9 @@ class ExifReader {
   // must be there: without it a southern or western photo would land a hemisphere away.
   std::optional<double> GpsAngle(ExifTag value_tag, ExifTag ref_tag, const char* name,
                                  const char* ref_name, const char* refs, double limit) const {
-    std::optional<double> d = Rational(EXIF_IFD_GPS, value_tag, name, 0, 3);
-    std::optional<double> m = Rational(EXIF_IFD_GPS, value_tag, name, 1, 3);
-    std::optional<double> s = Rational(EXIF_IFD_GPS, value_tag, name, 2, 3);
-    if (!d || !m || !s) return std::nullopt;
-    double deg = *d + *m / 60.0 + *s / 3600.0;
+    const std::optional<std::vector<double>> dms = Rationals(EXIF_IFD_GPS, value_tag, name, 3);
+    if (!dms) return std::nullopt;
+    double deg = (*dms)[0] + (*dms)[1] / 60.0 + (*dms)[2] / 3600.0;
     const std::optional<std::string> ref = Ascii(EXIF_IFD_GPS, ref_tag, ref_name);
     if (!ref || ref->size() != 1 || (ref->front() != refs[0] && ref->front() != refs[1])) {
       notes_->push_back(std::string("EXIF ") + ref_name + " is missing or not " + refs[0] + " or " +

@@ -3,6 +3,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
@@ -144,7 +145,12 @@ TEST(ReadPhotoMetadata, RefusesMagneticDirectionsAndMalformedFieldsWithANote) {
   EXPECT_FALSE(m.heading_deg);
   EXPECT_FALSE(m.focal_length_mm);
   EXPECT_EQ(m.exif_orientation, 1);
-  EXPECT_TRUE(AnyNoteHas(m, "GPSLatitude has an unexpected format"));
+  EXPECT_EQ(std::count_if(m.notes.begin(), m.notes.end(),
+                          [](const std::string& n) {
+                            return n.find("GPSLatitude has an unexpected format") !=
+                                   std::string::npos;
+                          }),
+            1);  // one note for one bad entry, not one per degree/minute/second
   EXPECT_TRUE(AnyNoteHas(m, "only one of GPSLatitude and GPSLongitude"));
   EXPECT_TRUE(AnyNoteHas(m, "magnetic"));
   EXPECT_TRUE(AnyNoteHas(m, "FocalLength has a zero denominator"));
