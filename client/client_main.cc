@@ -107,9 +107,9 @@ Status WriteAnswerOverlay(const std::string& path, const client::ServerUrl& url,
                           const std::string& image, const PinholeCamera& camera) {
   StatusOr<PoseOverlay> overlay = client::PoseOverlayFromResponse(response);
   if (!overlay.ok()) return overlay.status();
-  // 450 m: the outline is drawn up to 400 m, and the far corners' façades need a little more.
-  StatusOr<client::HttpAnswer> answer = client::GetBuildings(
-      url, overlay->sensor.position.lat, overlay->sensor.position.lon, 450.0, call);
+  StatusOr<client::HttpAnswer> answer =
+      client::GetBuildings(url, overlay->sensor.position.lat, overlay->sensor.position.lon,
+                           kPoseOverlayBuildingsRadiusM, call);
   if (!answer.ok()) return answer.status();
   if (answer->status != 200) {
     return UnavailableError("GET /v1/buildings answered HTTP " + std::to_string(answer->status) +
@@ -221,24 +221,23 @@ int main(int argc, char** argv) {
                  "citypose-client, which turns it upright, or an upright copy with curl\n";
     return 2;
   }
+  // The photo's pixels once they must change (turned upright, resized); the file's bytes are
+  // sent as they are otherwise, and the changed pixels are encoded once at the end.
+  cv::Mat pixels;
   if (metadata.exif_orientation != 1) {
     // The server takes the stored pixels as they are (the intrinsics refer to them), so a photo
     // stored sideways is turned upright here, as a viewer would show it.
-    const cv::Mat upright = Decode(image, cv::IMREAD_COLOR);
-    std::vector<uint8_t> encoded;
-    if (upright.empty() ||
-        !cv::imencode(".jpg", upright, encoded, {cv::IMWRITE_JPEG_QUALITY, 95})) {
+    pixels = Decode(image, cv::IMREAD_COLOR);
+    if (pixels.empty()) {
       std::cerr << "citypose-client: cannot decode " << photo_path << " to apply its EXIF "
                 << "orientation " << metadata.exif_orientation << "\n";
       return 2;
     }
-    image.assign(encoded.begin(), encoded.end());
-    content_type = "image/jpeg";
     notes.push_back("image: turned upright for EXIF orientation " +
-                    std::to_string(metadata.exif_orientation) + " (" +
-                    std::to_string(upright.cols) + "x" + std::to_string(upright.rows) + ")");
-    width = upright.cols;
-    height = upright.rows;
+                    std::to_string(metadata.exif_orientation) + " (" + std::to_string(pixels.cols) +
+                    "x" + std::to_string(pixels.rows) + ")");
+    width = pixels.cols;
+    height = pixels.rows;
   }
 
   json base;
@@ -280,25 +279,27 @@ int main(int argc, char** argv) {
     // The server would resample it to the same size on arrival (LocalizerOptions::
     // max_image_long_side); sending it small saves the upload and the server's decode.
     const PinholeCamera small = request->camera.Scaled(static_cast<double>(max_side) / long_side);
-    const cv::Mat full = Decode(image, cv::IMREAD_COLOR | cv::IMREAD_IGNORE_ORIENTATION);
-    cv::Mat resized;
-    std::vector<uint8_t> encoded;
-    if (full.empty()) {
+    if (pixels.empty()) pixels = Decode(image, cv::IMREAD_COLOR | cv::IMREAD_IGNORE_ORIENTATION);
+    if (pixels.empty()) {
       std::cerr << "citypose-client: cannot decode " << photo_path << " to resize it\n";
       return 2;
     }
-    cv::resize(full, resized, cv::Size(small.width, small.height), 0, 0, cv::INTER_AREA);
-    if (!cv::imencode(".jpg", resized, encoded, {cv::IMWRITE_JPEG_QUALITY, 95})) {
-      std::cerr << "citypose-client: cannot encode the resized photo\n";
-      return 2;
-    }
+    cv::resize(pixels, pixels, cv::Size(small.width, small.height), 0, 0, cv::INTER_AREA);
     notes.push_back("image: resized from " + std::to_string(width) + "x" + std::to_string(height) +
                     " to " + std::to_string(small.width) + "x" + std::to_string(small.height) +
-                    " (" + std::to_string(image.size() / 1024) + " -> " +
-                    std::to_string(encoded.size() / 1024) + " KiB), intrinsics scaled");
+                    ", intrinsics scaled");
+    client::UseIntrinsics(small, &*request);
+  }
+  if (!pixels.empty()) {
+    std::vector<uint8_t> encoded;
+    if (!cv::imencode(".jpg", pixels, encoded, {cv::IMWRITE_JPEG_QUALITY, 95})) {
+      std::cerr << "citypose-client: cannot encode the photo\n";
+      return 2;
+    }
+    notes.push_back("image: sent as a JPEG of " + std::to_string(encoded.size() / 1024) +
+                    " KiB (the file: " + std::to_string(image.size() / 1024) + " KiB)");
     image.assign(encoded.begin(), encoded.end());
     content_type = "image/jpeg";
-    client::UseIntrinsics(small, &*request);
   }
   if (vm.count("explain") != 0) {
     std::cerr << photo_path << ": " << width << "x" << height

@@ -167,8 +167,8 @@ ApiErrorOr<LoadedRequest> LoadRequest(const CliOptions& cli) {
 Status WriteOverlay(const std::string& path, const server::CityMapBackend& backend,
                     const cv::Mat& photo, const PinholeCamera& camera, const SensorPose& sensor,
                     const LocalizeResult& result) {
-  // DrawModelOutline draws up to 400 m; a little more map keeps the far corners' façades.
-  StatusOr<std::vector<Building>> buildings = backend.BuildingsWithin(sensor.position, 450.0);
+  StatusOr<std::vector<Building>> buildings =
+      backend.BuildingsWithin(sensor.position, kPoseOverlayBuildingsRadiusM);
   if (!buildings.ok()) return buildings.status();
   PoseOverlay overlay;
   overlay.sensor = {sensor.position, sensor.height_above_ground_m, sensor.world_from_cam};

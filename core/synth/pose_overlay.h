@@ -43,8 +43,12 @@ struct PoseOverlay {
 // without the accuracy part when `accuracy_m` is not finite.
 std::string EstimateLegend(const std::string& status, double confidence, double accuracy_m);
 
-// `photo` 8-bit grey or BGR of `camera`'s size; `buildings` round the sensor (450 m covers what
-// the outline draws). InvalidArgument for a photo or camera that do not match.
+// How far round the sensor the callers fetch buildings: the outline is drawn up to 400 m
+// (DrawModelOutline), and the far corners' façades need a little more map.
+inline constexpr double kPoseOverlayBuildingsRadiusM = 450.0;
+
+// `photo` 8-bit grey or BGR of `camera`'s size; `buildings` round the sensor
+// (kPoseOverlayBuildingsRadiusM). InvalidArgument for a photo or camera that do not match.
 StatusOr<cv::Mat> DrawPoseOverlay(const cv::Mat& photo, const PinholeCamera& camera,
                                   const std::vector<Building>& buildings,
                                   const PoseOverlay& overlay);
