@@ -3,7 +3,7 @@
 //
 //   citypose-fit-confidence --csv RUN1/eval.csv RUN2/eval.csv [--within-m 2] [--l2 0.01]
 //   citypose-fit-confidence --csv VAL/eval.csv --weights=-1.2,0.97,1.2,-0.65,-0.8,-0.53,0.32
-//       [--uncertainty=3162,0.275] [--min-confidence 0.6]
+//       [--uncertainty=3162,0.275] [--min-confidence 0.6] [--worse-margin-m 1]
 //
 // Each scene row gives the answer's quantities (the estimator's counters) and the error of its
 // most likely position, also when it was unsure; the label is "within --within-m of the truth".
@@ -123,15 +123,19 @@ double ConstantLogLoss(int right, size_t count) {
 }
 
 // Per gate: what the answers would have been (the most likely position when confident, the
-// sensor's otherwise), and a reliability table of the confidence.
+// sensor's otherwise), and a reliability table of the confidence. "Worse than the sensor" is
+// counted twice: by any amount, and by more than `worse_margin_m`. The second is what a user
+// loses: a 0.3 m sensor fix answered at 0.7 m counts in the first column, and a GPS fix is rarely
+// that good (the scenes' sensors claim 10 m).
 void PrintGateTable(const std::vector<Sample>& samples, const TranslationConfidenceCalibration& c,
-                    double within_m) {
+                    double within_m, double worse_margin_m) {
   const double n = static_cast<double>(samples.size());
   std::printf(
       "\n| min_confidence | localized | answer < 1 m | < 2 m | < 4 m | worse than the sensor "
-      "|\n|---|---|---|---|---|---|\n");
+      "| by > %.1f m |\n|---|---|---|---|---|---|---|\n",
+      worse_margin_m);
   for (double gate : {0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9}) {
-    int localized = 0, worse = 0, below[3] = {0, 0, 0};
+    int localized = 0, worse = 0, much_worse = 0, below[3] = {0, 0, 0};
     TranslationConfidenceCalibration gated = c;
     gated.min_confidence = gate;
     for (const Sample& s : samples) {
@@ -139,13 +143,14 @@ void PrintGateTable(const std::vector<Sample>& samples, const TranslationConfide
       const double e = take ? s.most_likely_m : s.sensor_m;
       localized += take;
       worse += take && s.most_likely_m > s.sensor_m;
+      much_worse += take && s.most_likely_m > s.sensor_m + worse_margin_m;
       below[0] += e < 1.0;
       below[1] += e < 2.0;
       below[2] += e < 4.0;
     }
-    std::printf("| %.1f | %d | %.1f %% | %.1f %% | %.1f %% | %.1f %% |\n", gate, localized,
-                100.0 * below[0] / n, 100.0 * below[1] / n, 100.0 * below[2] / n,
-                100.0 * worse / n);
+    std::printf("| %.1f | %d | %.1f %% | %.1f %% | %.1f %% | %.1f %% | %.1f %% |\n", gate,
+                localized, 100.0 * below[0] / n, 100.0 * below[1] / n, 100.0 * below[2] / n,
+                100.0 * worse / n, 100.0 * much_worse / n);
   }
   std::printf("\n| confidence | scenes | most likely within %.1f m |\n|---|---|---|\n", within_m);
   for (int bin = 0; bin < 5; ++bin) {
@@ -213,6 +218,7 @@ int Run(int argc, char** argv) {
   std::string weights_text;
   std::string uncertainty_text;
   double min_confidence = TranslationConfidenceCalibration().min_confidence;
+  double worse_margin_m = 1.0;
   po::options_description desc("citypose-fit-confidence options");
   desc.add_options()("help,h", "this help")(
       "csv", po::value(&csv_paths)->multitoken()->required(),
@@ -225,7 +231,9 @@ int Run(int argc, char** argv) {
       "uncertainty", po::value(&uncertainty_text),
       "TEMPERATURE,FLOOR_M of the error ellipse to measure instead of fitting")(
       "min-confidence", po::value(&min_confidence)->default_value(min_confidence),
-      "the gate whose answers the ellipse table checks");
+      "the gate whose answers the ellipse table checks")(
+      "worse-margin-m", po::value(&worse_margin_m)->default_value(1.0),
+      "the gate table's last column counts answers worse than the sensor by more than this");
   po::variables_map vm;
   if (std::optional<int> exit =
           tools::ParseCommandLine("citypose-fit-confidence", argc, argv, desc, &vm)) {
@@ -233,6 +241,10 @@ int Run(int argc, char** argv) {
   }
   if (!(within_m > 0.0)) {
     std::cerr << "citypose-fit-confidence: --within-m must be > 0\n";
+    return 2;
+  }
+  if (!(worse_margin_m >= 0.0)) {
+    std::cerr << "citypose-fit-confidence: --worse-margin-m must be >= 0\n";
     return 2;
   }
   if (!(min_confidence >= 0.0 && min_confidence <= 1.0)) {
@@ -315,7 +327,7 @@ int Run(int argc, char** argv) {
     std::printf("%s%.3f", k == 0 ? "" : ",", calibration.weights[k]);
   }
   std::printf("\n");
-  PrintGateTable(samples, calibration, within_m);
+  PrintGateTable(samples, calibration, within_m, worse_margin_m);
 
   // The error ellipse (position_uncertainty.h): temperature and floor by maximum likelihood of
   // the right answers' errors, on a grid (two parameters, a smooth objective).

@@ -56,22 +56,23 @@ FacadeProbabilityProvider MakeSegmenterProbabilityProvider(
 TranslationConfidenceCalibration PatchClassifierConfidenceCalibration() {
   TranslationConfidenceCalibration c;
   // citypose-fit-confidence on 350 renders of maps no evaluation uses (models/README.md). At
-  // 0.6 there: 266 localized, 61 / 74 / 79 % of the answers within 1 / 2 / 4 m, 0.3 % worse
-  // than the sensor. 0.6 picked on validation scenes (Lower East Side and Heidelberg, 100 each:
-  // 54 / 71 / 74 % and 61 / 69 / 74 %, 0 and 1 % worse; 0.5: 55 / 72 / 75 and 62 / 71 / 76 %,
-  // 1 and 2 % worse).
-  c.weights = {-0.354, 1.170, 0.226, -0.624, -1.359, -0.506, 0.365};
+  // 0.6 there: 276 localized, 65 / 77 / 83 % of the answers within 1 / 2 / 4 m, 0.3 % worse
+  // than the sensor. The gate is the lowest with at most 1 % of the answers worse than the
+  // sensor by more than 1 m, on 400 validation scenes (Lower East Side and Heidelberg, 200
+  // each, pooled): at 0.6, 60 / 69 / 75 % within 1 / 2 / 4 m, 0.8 % worse by more than 1 m
+  // (2.0 % by any amount); at 0.5, 62 / 70 / 77 % and 1.5 %.
+  c.weights = {-0.443, 1.258, 0.064, -0.669, -1.203, -0.391, 0.322};
   c.min_confidence = 0.6;
   return c;
 }
 
 PositionUncertaintyCalibration PatchClassifierUncertaintyCalibration() {
-  // citypose-fit-confidence on the same 350 renders: of the 272 most likely positions within
-  // 2 m, 61.8 / 86.4 / 93.8 % inside their 1 / 2 / 3-sigma ellipses (a Gaussian: 39.3 / 86.5
+  // citypose-fit-confidence on the same 350 renders: of the 277 most likely positions within
+  // 2 m, 61.7 / 87.0 / 93.9 % inside their 1 / 2 / 3-sigma ellipses (a Gaussian: 39.3 / 86.5
   // / 98.9 %; the errors have heavier tails than a Gaussian). The temperature says eq. 10's
   // curvature overstates the information by three and a half decades.
   PositionUncertaintyCalibration c;
-  c.temperature = 3162.0;
+  c.temperature = 3652.0;
   c.floor_m = 0.275;
   return c;
 }

@@ -36,6 +36,25 @@ endif()
 if(NOT out MATCHES "\\| 0.7 \\| [0-9]+ \\|" OR NOT out MATCHES "--weights=")
   message(FATAL_ERROR "no gate table or weights line:\n${out}")
 endif()
+# The contradicting scenes localize at the lowest gate 1.5 m worse than the sensor (9 m against
+# 7.5 m): counted by any amount, and by more than a margin only when the margin is under 1.5 m.
+execute_process(COMMAND ${FIT} --csv ${WORK}/eval.csv --worse-margin-m 2 RESULT_VARIABLE rc
+                OUTPUT_VARIABLE out ERROR_VARIABLE err)
+if(NOT rc EQUAL 0 OR NOT out MATCHES "\\| by > 2.0 m \\|"
+   OR NOT out MATCHES "\\| 0.3 \\| [0-9]+ \\| [^|]+\\| [^|]+\\| [^|]+\\| 7.5 % \\| 0.0 % \\|")
+  message(FATAL_ERROR "worse by any amount 7.5 %, by more than 2 m 0.0 % at gate 0.3:\n${out}${err}")
+endif()
+execute_process(COMMAND ${FIT} --csv ${WORK}/eval.csv --worse-margin-m 1 RESULT_VARIABLE rc
+                OUTPUT_VARIABLE out ERROR_VARIABLE err)
+if(NOT rc EQUAL 0
+   OR NOT out MATCHES "\\| 0.3 \\| [0-9]+ \\| [^|]+\\| [^|]+\\| [^|]+\\| 7.5 % \\| 7.5 % \\|")
+  message(FATAL_ERROR "worse by more than 1 m should be 7.5 % at gate 0.3:\n${out}${err}")
+endif()
+execute_process(COMMAND ${FIT} --csv ${WORK}/eval.csv --worse-margin-m -1 RESULT_VARIABLE rc
+                OUTPUT_VARIABLE out ERROR_VARIABLE err)
+if(NOT rc EQUAL 2 OR NOT err MATCHES "--worse-margin-m must be >= 0")
+  message(FATAL_ERROR "a negative margin is a usage error (${rc}): ${out}${err}")
+endif()
 
 file(WRITE ${WORK}/bad.csv "scene,status,position_error_m\ns0,LOCALIZED,1.0\n")
 execute_process(COMMAND ${FIT} --csv ${WORK}/bad.csv RESULT_VARIABLE rc OUTPUT_VARIABLE out
