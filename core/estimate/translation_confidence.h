@@ -46,9 +46,10 @@ struct TranslationConfidenceCalibration {
                                                              -0.769, -0.542, 0.452};
   // The confidence a position must reach to replace the sensor's (below it the stage says it
   // is unsure and the caller keeps the sensor position): the price of a wrong jump, picked per
-  // source on validation scenes as the lowest gate with at most 1 % worse than the sensor
-  // (label oracle, 0.6: Lower East Side 81 / 86 / 89 % within 1 / 2 / 4 m, Heidelberg
-  // 82 / 88 / 90 %, 1 % worse on each; the patch classifier's is 0.6).
+  // source on 400 validation scenes (Lower East Side and Heidelberg, 200 each) as the lowest
+  // gate with at most 1 % of the answers worse than the sensor by more than 1 m (label oracle,
+  // 0.6: 78.8 / 84.5 / 88.0 % within 1 / 2 / 4 m, 0.8 % worse by more than 1 m, 1.2 % by any
+  // amount; the patch classifier's is 0.6 too).
   double min_confidence = 0.6;
   // And the winner must beat the best pose runner_up_separation_m away by this much per column:
   // when another place explains the photo as well, no weight on the other terms makes the
