@@ -42,6 +42,10 @@ int main(int argc, char** argv) {
       "folds for the context stages' out-of-fold votes")(
       "cells", po::value(&options.cells_per_photo)->default_value(options.cells_per_photo),
       "random cells per photo (and again per mirrored photo)")(
+      "window-cells",
+      po::value(&options.extra_window_cells_per_photo)
+          ->default_value(options.extra_window_cells_per_photo),
+      "window cells per photo added to the random ones (0: none)")(
       "stride", po::value(&options.features.stride)->default_value(options.features.stride),
       "cell size in working pixels")("working-side",
                                      po::value(&options.features.working_long_side)

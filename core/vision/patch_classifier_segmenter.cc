@@ -643,6 +643,7 @@ bool PatchTrainingOptions::IsValid(std::string* error) const {
   if (max_depth < 1 || max_depth > 30) return fail("max_depth must be in [1, 30]");
   if (min_sample_count < 1) return fail("min_sample_count must be >= 1");
   if (cells_per_photo < 1) return fail("cells_per_photo must be >= 1");
+  if (extra_window_cells_per_photo < 0) return fail("extra_window_cells_per_photo must be >= 0");
   if (!(calibration_fraction > 0.0 && calibration_fraction < 0.9)) {
     return fail("calibration_fraction must be in (0, 0.9)");
   }
@@ -759,11 +760,23 @@ StatusOr<PatchTrainingReport> TrainPatchClassifier(
       std::vector<int> order(features->grid_size.area());
       std::iota(order.begin(), order.end(), 0);
       std::shuffle(order.begin(), order.end(), rng);
-      order.resize(std::min<size_t>(order.size(), options.cells_per_photo));
-      for (int cell : order) {
+      const size_t random_cells = std::min<size_t>(order.size(), options.cells_per_photo);
+      for (size_t k = 0; k < random_cells; ++k) {
+        const int cell = order[k];
         if (g.outputs.at<uint8_t>(cell / features->grid_size.width,
                                   cell % features->grid_size.width) != 255) {
           g.sampled.push_back(cell);
+        }
+      }
+      // The rest of the shuffled order, in order: the extra window cells are random too.
+      const int window_output = OutputOfLabel(static_cast<int>(SegClass::kWindow));
+      int extra = options.extra_window_cells_per_photo;
+      for (size_t k = random_cells; k < order.size() && extra > 0; ++k) {
+        const int cell = order[k];
+        if (g.outputs.at<uint8_t>(cell / features->grid_size.width,
+                                  cell % features->grid_size.width) == window_output) {
+          g.sampled.push_back(cell);
+          --extra;
         }
       }
       g.features = std::move(*features);

@@ -85,6 +85,9 @@ struct PatchTrainingOptions {
   // Random cells per photo used to grow the forest (the rest only cost time: neighbouring cells
   // are nearly the same sample).
   int cells_per_photo = 1000;
+  // Window cells per photo added to the random ones (0: none). Windows are 3 % of LabelMeFacade's
+  // pixels, so random cells give the forest few to learn the served window mask from.
+  int extra_window_cells_per_photo = 0;
   // Fraction of the training photos held out to fit the probability calibration; the final
   // forest is then grown on all photos.
   double calibration_fraction = 0.2;

@@ -120,6 +120,37 @@ INSTANTIATE_TEST_SUITE_P(ContextStages, PatchTrainingTest, ::testing::Values(0, 
                                       : std::to_string(param_info.param) + "ContextStages";
                          });
 
+// Extra window cells are added to the random ones, per photo and per mirror image, and only
+// window cells: the scenes' windows are 8-pixel squares on a 24-pixel lattice, so each grid has
+// more of them than the random 20 cells take.
+TEST(PatchTrainingTest, AddsTheRequestedWindowCells) {
+  TempDir dir("seg_train_windows");
+  std::vector<LabelledPhotoRef> photos;
+  for (int i = 0; i < 3; ++i) {
+    const std::string stem = "scene_" + std::to_string(i);
+    WriteScene(dir, stem, 16 + 4 * i, 20 + i);
+    photos.push_back({LabelledPhotoRef::Layout::kScene, dir.Path(""), stem});
+  }
+  PatchTrainingOptions options;
+  options.num_trees = 2;
+  options.max_depth = 4;
+  options.cells_per_photo = 20;
+  options.features.working_long_side = 128;
+  options.context_stages = 0;
+  StatusOr<PatchTrainingReport> plain =
+      TrainPatchClassifier(photos, options, dir.Path("plain.yml.gz"), nullptr);
+  ASSERT_TRUE(plain.ok()) << plain.status().ToString();
+  options.extra_window_cells_per_photo = 5;
+  StatusOr<PatchTrainingReport> windows =
+      TrainPatchClassifier(photos, options, dir.Path("windows.yml.gz"), nullptr);
+  ASSERT_TRUE(windows.ok()) << windows.status().ToString();
+  EXPECT_EQ(windows->samples, plain->samples + 3 * 2 * 5);  // 3 photos, each mirrored
+  options.extra_window_cells_per_photo = -1;
+  std::string error;
+  EXPECT_FALSE(options.IsValid(&error));
+  EXPECT_NE(error.find("extra_window_cells_per_photo"), std::string::npos);
+}
+
 TEST(PatchTrainingOptionsTest, ContextStagesAndFoldsAreChecked) {
   PatchTrainingOptions options;
   std::string error;
