@@ -76,20 +76,33 @@ TEST(SegmentationDataTest, BadScenesAreClearErrors) {
 // small forest learns sky above façade and the written model serves it.
 class PatchTrainingTest : public ::testing::TestWithParam<int> {};
 
+// `count` scenes whose horizons step down from `first_horizon`, as training photos.
+std::vector<LabelledPhotoRef> WriteScenes(const TempDir& dir, int count, int first_horizon,
+                                          int horizon_step, uint64_t first_seed) {
+  std::vector<LabelledPhotoRef> photos;
+  for (int i = 0; i < count; ++i) {
+    const std::string stem = "scene_" + std::to_string(i);
+    WriteScene(dir, stem, first_horizon + horizon_step * i, first_seed + i);
+    photos.push_back({LabelledPhotoRef::Layout::kScene, dir.Path(""), stem});
+  }
+  return photos;
+}
+
+// A forest small enough for a test: a few shallow trees on 128-pixel photos.
+PatchTrainingOptions SmallForestOptions(int trees, int depth, int cells_per_photo) {
+  PatchTrainingOptions options;
+  options.num_trees = trees;
+  options.max_depth = depth;
+  options.cells_per_photo = cells_per_photo;
+  options.features.working_long_side = 128;
+  return options;
+}
+
 TEST_P(PatchTrainingTest, TrainsOnScenes) {
   const int stages = GetParam();
   TempDir dir("seg_train_scenes_" + std::to_string(stages));
-  std::vector<LabelledPhotoRef> photos;
-  for (int i = 0; i < 6; ++i) {
-    const std::string stem = "scene_" + std::to_string(i);
-    WriteScene(dir, stem, 24 + 8 * i, 10 + i);
-    photos.push_back({LabelledPhotoRef::Layout::kScene, dir.Path(""), stem});
-  }
-  PatchTrainingOptions options;
-  options.num_trees = 4;
-  options.max_depth = 6;
-  options.cells_per_photo = 120;
-  options.features.working_long_side = 128;
+  const std::vector<LabelledPhotoRef> photos = WriteScenes(dir, 6, 24, 8, 10);
+  PatchTrainingOptions options = SmallForestOptions(4, 6, 120);
   options.context_stages = stages;
   options.context_folds = 3;
   const std::string model = dir.Path("model.yml.gz");
@@ -120,22 +133,13 @@ INSTANTIATE_TEST_SUITE_P(ContextStages, PatchTrainingTest, ::testing::Values(0, 
                                       : std::to_string(param_info.param) + "ContextStages";
                          });
 
-// Extra window cells are added to the random ones, per photo and per mirror image, and only
-// window cells: the scenes' windows are 8-pixel squares on a 24-pixel lattice, so each grid has
-// more of them than the random 20 cells take.
-TEST(PatchTrainingTest, AddsTheRequestedWindowCells) {
+// Extra window cells are added to the random ones, as many as asked, per photo and per mirror
+// image: the scenes' windows are 8-pixel squares on a 24-pixel lattice, so each grid has more of
+// them than the random 20 cells take.
+TEST(PatchTrainingSamplingTest, AddsTheRequestedWindowCells) {
   TempDir dir("seg_train_windows");
-  std::vector<LabelledPhotoRef> photos;
-  for (int i = 0; i < 3; ++i) {
-    const std::string stem = "scene_" + std::to_string(i);
-    WriteScene(dir, stem, 16 + 4 * i, 20 + i);
-    photos.push_back({LabelledPhotoRef::Layout::kScene, dir.Path(""), stem});
-  }
-  PatchTrainingOptions options;
-  options.num_trees = 2;
-  options.max_depth = 4;
-  options.cells_per_photo = 20;
-  options.features.working_long_side = 128;
+  const std::vector<LabelledPhotoRef> photos = WriteScenes(dir, 3, 16, 4, 20);
+  PatchTrainingOptions options = SmallForestOptions(2, 4, 20);
   options.context_stages = 0;
   StatusOr<PatchTrainingReport> plain =
       TrainPatchClassifier(photos, options, dir.Path("plain.yml.gz"), nullptr);
