@@ -3,7 +3,7 @@
 //
 //   citypose-fit-confidence --csv RUN1/eval.csv RUN2/eval.csv [--within-m 2] [--l2 0.01]
 //   citypose-fit-confidence --csv VAL/eval.csv --weights=-1.2,0.97,1.2,-0.65,-0.8,-0.53,0.32
-//       [--uncertainty=3162,0.275] [--min-confidence 0.6] [--worse-margin-m 1]
+//       [--uncertainty=3652,0.275] [--min-confidence 0.6] [--worse-margin-m 1]
 //
 // Each scene row gives the answer's quantities (the estimator's counters) and the error of its
 // most likely position, also when it was unsure; the label is "within --within-m of the truth".
@@ -125,14 +125,14 @@ double ConstantLogLoss(int right, size_t count) {
 // Per gate: what the answers would have been (the most likely position when confident, the
 // sensor's otherwise), and a reliability table of the confidence. "Worse than the sensor" is
 // counted twice: by any amount, and by more than `worse_margin_m`. The second is what a user
-// loses: a 0.3 m sensor fix answered at 0.7 m counts in the first column, and a GPS fix is rarely
-// that good (the scenes' sensors claim 10 m).
+// loses: a 0.3 m sensor fix answered at 0.7 m counts in the any-amount column, and a GPS fix is
+// rarely that good (the scenes' sensors claim 10 m).
 void PrintGateTable(const std::vector<Sample>& samples, const TranslationConfidenceCalibration& c,
                     double within_m, double worse_margin_m) {
   const double n = static_cast<double>(samples.size());
   std::printf(
       "\n| min_confidence | localized | answer < 1 m | < 2 m | < 4 m | worse than the sensor "
-      "| by > %.1f m |\n|---|---|---|---|---|---|---|\n",
+      "| by > %g m |\n|---|---|---|---|---|---|---|\n",
       worse_margin_m);
   for (double gate : {0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9}) {
     int localized = 0, worse = 0, much_worse = 0, below[3] = {0, 0, 0};
@@ -232,7 +232,7 @@ int Run(int argc, char** argv) {
       "TEMPERATURE,FLOOR_M of the error ellipse to measure instead of fitting")(
       "min-confidence", po::value(&min_confidence)->default_value(min_confidence),
       "the gate whose answers the ellipse table checks")(
-      "worse-margin-m", po::value(&worse_margin_m)->default_value(1.0),
+      "worse-margin-m", po::value(&worse_margin_m)->default_value(worse_margin_m),
       "the gate table's last column counts answers worse than the sensor by more than this");
   po::variables_map vm;
   if (std::optional<int> exit =

@@ -618,6 +618,28 @@ cv::Mat internal::StackContext(const cv::Mat& samples, const std::vector<int>& v
   return citypose::StackContext(samples, votes, grid, trees);
 }
 
+std::vector<int> internal::SampleTrainingCells(const cv::Mat& outputs,
+                                               const std::vector<int>& order, int cells_per_photo,
+                                               int extra_window_cells) {
+  static const int window_output = OutputOfLabel(static_cast<int>(SegClass::kWindow));
+  const auto output_at = [&](int cell) {
+    return outputs.at<uint8_t>(cell / outputs.cols, cell % outputs.cols);
+  };
+  std::vector<int> sampled;
+  const size_t random_cells = std::min<size_t>(order.size(), std::max(0, cells_per_photo));
+  for (size_t k = 0; k < random_cells; ++k) {
+    if (output_at(order[k]) != 255) sampled.push_back(order[k]);
+  }
+  // The rest of the shuffled order, in order: the extra window cells are random too.
+  for (size_t k = random_cells; k < order.size() && extra_window_cells > 0; ++k) {
+    if (output_at(order[k]) == window_output) {
+      sampled.push_back(order[k]);
+      --extra_window_cells;
+    }
+  }
+  return sampled;
+}
+
 bool PatchFeatureOptions::IsValid(std::string* error) const {
   auto fail = [error](const char* message) {
     if (error != nullptr) *error = message;
@@ -760,25 +782,8 @@ StatusOr<PatchTrainingReport> TrainPatchClassifier(
       std::vector<int> order(features->grid_size.area());
       std::iota(order.begin(), order.end(), 0);
       std::shuffle(order.begin(), order.end(), rng);
-      const size_t random_cells = std::min<size_t>(order.size(), options.cells_per_photo);
-      for (size_t k = 0; k < random_cells; ++k) {
-        const int cell = order[k];
-        if (g.outputs.at<uint8_t>(cell / features->grid_size.width,
-                                  cell % features->grid_size.width) != 255) {
-          g.sampled.push_back(cell);
-        }
-      }
-      // The rest of the shuffled order, in order: the extra window cells are random too.
-      const int window_output = OutputOfLabel(static_cast<int>(SegClass::kWindow));
-      int extra = options.extra_window_cells_per_photo;
-      for (size_t k = random_cells; k < order.size() && extra > 0; ++k) {
-        const int cell = order[k];
-        if (g.outputs.at<uint8_t>(cell / features->grid_size.width,
-                                  cell % features->grid_size.width) == window_output) {
-          g.sampled.push_back(cell);
-          --extra;
-        }
-      }
+      g.sampled = internal::SampleTrainingCells(g.outputs, order, options.cells_per_photo,
+                                                options.extra_window_cells_per_photo);
       g.features = std::move(*features);
       grids.push_back(std::move(g));
     }

@@ -44,6 +44,12 @@ struct FlatForest;
 // previous stage's `votes` (grid.area() x 6 counts out of `trees`).
 cv::Mat StackContext(const cv::Mat& samples, const std::vector<int>& votes, cv::Size grid,
                      int trees);
+// The cells a training grid grows forests on (exposed for tests): the labelled ones among the
+// first `cells_per_photo` of the shuffled `order`, then up to `extra_window_cells` window
+// cells from the rest of it, in order. `outputs` holds each cell's forest output (CV_8U,
+// 255 = unlabelled).
+std::vector<int> SampleTrainingCells(const cv::Mat& outputs, const std::vector<int>& order,
+                                     int cells_per_photo, int extra_window_cells);
 }  // namespace internal
 
 struct PatchFeatureOptions {

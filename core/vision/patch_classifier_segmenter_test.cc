@@ -316,6 +316,26 @@ TEST(PatchClassifierSegmenterTest, StackContextColumns) {
   EXPECT_FLOAT_EQ(stacked.at<float>(5 * grid.width + 10, colours + 9), 1e4f);
 }
 
+// The training's cell choice: the labelled cells of the random prefix, unchanged by the option
+// at 0 (the shipped model retrains byte-identical), then only window cells, distinct, from
+// past the prefix, in the shuffled order.
+TEST(PatchClassifierSegmenterTest, SampleTrainingCellsAddsWindowsPastTheRandomPrefix) {
+  constexpr uint8_t kUnlabelled = 255, kWall = 1, kWindow = 5;  // forest outputs
+  cv::Mat outputs(4, 5, CV_8U, cv::Scalar(kWall));
+  for (int cell : {3, 7, 11, 12, 18}) outputs.at<uint8_t>(cell / 5, cell % 5) = kWindow;
+  outputs.at<uint8_t>(0, 2) = kUnlabelled;  // cell 2
+  const std::vector<int> order = {2, 12, 0, 5,  18, 3,  9,  11, 7,  1,
+                                  4, 6,  8, 10, 13, 14, 15, 16, 17, 19};
+  EXPECT_EQ(internal::SampleTrainingCells(outputs, order, 5, 0), (std::vector<int>{12, 0, 5, 18}));
+  // Past the prefix {2, 12, 0, 5, 18}: windows 3, 11 and 7, in that order; 12 and 18 are not
+  // taken twice.
+  EXPECT_EQ(internal::SampleTrainingCells(outputs, order, 5, 2),
+            (std::vector<int>{12, 0, 5, 18, 3, 11}));
+  EXPECT_EQ(internal::SampleTrainingCells(outputs, order, 5, 10),
+            (std::vector<int>{12, 0, 5, 18, 3, 11, 7}));
+  EXPECT_EQ(internal::SampleTrainingCells(outputs, order, 100, 10).size(), 19u);
+}
+
 // Measured with the committed model on val photos 1-5 (citypose-eval-seg --limit 5), minus a
 // margin for other OpenCV builds and JPEG decoders.
 constexpr double kFacadeFloor = 0.70;  // measured 0.793 (the previous model: 0.774)

@@ -72,10 +72,6 @@ TEST(SegmentationDataTest, BadScenesAreClearErrors) {
   EXPECT_EQ(ReadScenePhoto(dir.Path(""), "junk").status().code(), StatusCode::kDataLoss);
 }
 
-// The training path end to end on rendered-scene inputs, with and without the context stage: a
-// small forest learns sky above façade and the written model serves it.
-class PatchTrainingTest : public ::testing::TestWithParam<int> {};
-
 // `count` scenes whose horizons step down from `first_horizon`, as training photos.
 std::vector<LabelledPhotoRef> WriteScenes(const TempDir& dir, int count, int first_horizon,
                                           int horizon_step, uint64_t first_seed) {
@@ -97,6 +93,10 @@ PatchTrainingOptions SmallForestOptions(int trees, int depth, int cells_per_phot
   options.features.working_long_side = 128;
   return options;
 }
+
+// The training path end to end on rendered-scene inputs, with and without the context stage: a
+// small forest learns sky above façade and the written model serves it.
+class PatchTrainingTest : public ::testing::TestWithParam<int> {};
 
 TEST_P(PatchTrainingTest, TrainsOnScenes) {
   const int stages = GetParam();

@@ -40,14 +40,14 @@ endif()
 # 7.5 m): counted by any amount, and by more than a margin only when the margin is under 1.5 m.
 execute_process(COMMAND ${FIT} --csv ${WORK}/eval.csv --worse-margin-m 2 RESULT_VARIABLE rc
                 OUTPUT_VARIABLE out ERROR_VARIABLE err)
-if(NOT rc EQUAL 0 OR NOT out MATCHES "\\| by > 2.0 m \\|"
-   OR NOT out MATCHES "\\| 0.3 \\| [0-9]+ \\| [^|]+\\| [^|]+\\| [^|]+\\| 7.5 % \\| 0.0 % \\|")
-  message(FATAL_ERROR "worse by any amount 7.5 %, by more than 2 m 0.0 % at gate 0.3:\n${out}${err}")
+set(gate_03 "\\| 0.3 \\| [0-9]+ \\| [^|]+\\| [^|]+\\| [^|]+\\|")
+if(NOT rc EQUAL 0 OR NOT out MATCHES "\\| by > 2 m \\|"
+   OR NOT out MATCHES "${gate_03} 7.5 % \\| 0.0 % \\|")
+  message(FATAL_ERROR "at gate 0.3, worse by any amount 7.5 %, by more than 2 m 0.0 %:\n${out}")
 endif()
 execute_process(COMMAND ${FIT} --csv ${WORK}/eval.csv --worse-margin-m 1 RESULT_VARIABLE rc
                 OUTPUT_VARIABLE out ERROR_VARIABLE err)
-if(NOT rc EQUAL 0
-   OR NOT out MATCHES "\\| 0.3 \\| [0-9]+ \\| [^|]+\\| [^|]+\\| [^|]+\\| 7.5 % \\| 7.5 % \\|")
+if(NOT rc EQUAL 0 OR NOT out MATCHES "${gate_03} 7.5 % \\| 7.5 % \\|")
   message(FATAL_ERROR "worse by more than 1 m should be 7.5 % at gate 0.3:\n${out}${err}")
 endif()
 execute_process(COMMAND ${FIT} --csv ${WORK}/eval.csv --worse-margin-m -1 RESULT_VARIABLE rc
