@@ -57,8 +57,8 @@ TranslationConfidenceCalibration PatchClassifierConfidenceCalibration() {
   TranslationConfidenceCalibration c;
   // citypose-fit-confidence on 350 renders of maps no evaluation uses (models/README.md). At
   // 0.6 there: 276 localized, 65 / 77 / 83 % of the answers within 1 / 2 / 4 m, 0.3 % worse
-  // than the sensor. The gate is the lowest with at most 1 % of the answers worse than the
-  // sensor by more than 1 m, on 400 validation scenes (Lower East Side and Heidelberg, 200
+  // than the sensor by any amount. The gate is the lowest with at most 1 % of the answers worse
+  // than the sensor by more than 1 m, on 400 validation scenes (Lower East Side and Heidelberg, 200
   // each, pooled): at 0.6, 60 / 69 / 75 % within 1 / 2 / 4 m, 0.8 % worse by more than 1 m
   // (2.0 % by any amount); at 0.5, 62 / 70 / 77 % and 1.5 %.
   c.weights = {-0.443, 1.258, 0.064, -0.669, -1.203, -0.391, 0.322};

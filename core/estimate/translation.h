@@ -137,7 +137,8 @@ struct TranslationOptions {
   TranslationConfidenceCalibration confidence;
   // The answer's error ellipse (position_uncertainty.h): eq. 10 is sampled this far either side
   // of the winner (a sample inside a building is replaced by its mirror through the winner).
-  // 1 m gave the errors of the 272 right answers of the 350 fitting renders a higher likelihood
+  // 1 m gave the errors of the 272 right answers of the 350 fitting renders (measured with the
+  // previous, smaller segmenter forests) a higher likelihood
   // under their ellipses than 0.25, 0.5 or 2 m: smaller steps see the likelihood's
   // column-discretisation ripples, larger ones leave the peak. The calibration depends on the
   // p(façade) source, like the confidence's.

@@ -54,8 +54,8 @@ struct TranslationConfidenceCalibration {
   // And the winner must beat the best pose runner_up_separation_m away by this much per column:
   // when another place explains the photo as well, no weight on the other terms makes the
   // answer safe, but the additive model can still add up past the gate (350 fitting renders
-  // and 200 validation renders, patch classifier: the one answer over the gate below 0.05 was
-  // wrong).
+  // and 200 validation renders, patch classifier with the previous, smaller forests: the one
+  // answer over the gate below 0.05 was wrong).
   double min_margin_per_column = 0.05;
 
   double Confidence(const TranslationConfidenceFeatures& features) const;
