@@ -26,6 +26,7 @@
 #include "client/localize_client.h"
 #include "client/photo_metadata.h"
 #include "client/sensor_from_photo.h"
+#include "core/base/command_line.h"
 #include "core/estimate/localizer.h"
 #include "core/synth/pose_overlay.h"
 #include "proto/geojson_buildings.h"
@@ -170,16 +171,9 @@ int main(int argc, char** argv) {
   po::positional_options_description positional;
   positional.add("photo", 1);
   po::variables_map vm;
-  try {
-    po::store(po::command_line_parser(argc, argv).options(desc).positional(positional).run(), vm);
-    if (vm.count("help") != 0) {
-      std::cout << desc << "\n";
-      return 0;
-    }
-    po::notify(vm);
-  } catch (const std::exception& e) {
-    std::cerr << "citypose-client: " << e.what() << "\n" << desc << "\n";
-    return 2;
+  if (auto exit_code =
+          ParseCommandLine("citypose-client", argc, argv, desc, desc, positional, &vm)) {
+    return *exit_code;
   }
   if (photo_path.empty()) {
     std::cerr << "citypose-client: give the photo\n" << desc << "\n";

@@ -36,6 +36,7 @@
 #include <thread>
 #include <vector>
 
+#include "core/base/command_line.h"
 #include "core/estimate/localizer.h"
 #include "core/estimate/segmenter_probability.h"
 #include "core/estimate/translation.h"
@@ -47,7 +48,6 @@
 #include "core/synth/scene_geometry.h"
 #include "core/vision/patch_classifier_segmenter.h"
 #include "proto/map_file.h"
-#include "tools/command_line.h"
 #include "tools/eval/eval_metrics.h"
 #include "tools/eval/eval_plots.h"
 #include "tools/eval/scene_loader.h"
@@ -373,7 +373,7 @@ int Run(int argc, char** argv) {
   add("segmenter-model", po::value(&opt.segmenter_model),
       "patch classifier model (default: the repository's models/patch_segmenter.yml.gz)");
   po::variables_map vm;
-  if (auto exit_code = citypose::tools::ParseCommandLine("citypose-eval", argc, argv, desc, &vm)) {
+  if (auto exit_code = citypose::ParseCommandLine("citypose-eval", argc, argv, desc, &vm)) {
     return *exit_code;
   }
   std::string error;

@@ -28,9 +28,9 @@
 #include <string>
 #include <vector>
 
+#include "core/base/command_line.h"
 #include "core/estimate/position_uncertainty.h"
 #include "core/estimate/translation_confidence.h"
-#include "tools/command_line.h"
 #include "tools/eval/csv_table.h"
 #include "tools/eval/eval_metrics.h"
 #include "tools/eval/logistic_regression.h"
@@ -236,7 +236,7 @@ int Run(int argc, char** argv) {
       "the gate table's last column counts answers worse than the sensor by more than this");
   po::variables_map vm;
   if (std::optional<int> exit =
-          tools::ParseCommandLine("citypose-fit-confidence", argc, argv, desc, &vm)) {
+          ParseCommandLine("citypose-fit-confidence", argc, argv, desc, &vm)) {
     return *exit;
   }
   if (!(within_m > 0.0)) {

@@ -20,7 +20,7 @@
 #include <vector>
 
 #include "core/geo/local_frame.h"
-#include "tools/command_line.h"
+#include "core/base/command_line.h"
 
 namespace po = boost::program_options;
 
@@ -314,7 +314,7 @@ int main(int argc, char** argv) {
       "street grid rotation, degrees counter-clockwise from east")(
       "seed", po::value(&options.seed)->default_value(options.seed), "random seed");
   po::variables_map vm;
-  if (auto exit_code = citypose::tools::ParseCommandLine("citypose-make-demo-city", argc, argv, desc, &vm)) {
+  if (auto exit_code = citypose::ParseCommandLine("citypose-make-demo-city", argc, argv, desc, &vm)) {
     return *exit_code;
   }
   if (options.blocks_x < 1 || options.blocks_y < 1 || options.blocks_x > 200 ||

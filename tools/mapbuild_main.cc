@@ -12,6 +12,7 @@
 #include <iostream>
 #include <string>
 
+#include "core/base/command_line.h"
 #include "core/map/map_pack.h"
 #include "proto/map_file.h"
 
@@ -151,16 +152,9 @@ int main(int argc, char** argv) {
   po::positional_options_description positional;
   positional.add("in", 1).add("out", 1);
   po::variables_map vm;
-  try {
-    po::store(po::command_line_parser(argc, argv).options(all).positional(positional).run(), vm);
-    if (vm.count("help")) {
-      std::cout << desc << "\n";
-      return 0;
-    }
-    po::notify(vm);
-  } catch (const po::error& e) {
-    std::cerr << "citypose-mapbuild: " << e.what() << "\n" << desc << "\n";
-    return 2;
+  if (auto exit_code =
+          citypose::ParseCommandLine("citypose-mapbuild", argc, argv, desc, all, positional, &vm)) {
+    return *exit_code;
   }
   if (in.empty() || out.empty()) {
     std::cerr << "citypose-mapbuild: IN and OUT are required\n" << desc << "\n";

@@ -10,6 +10,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <string>
 
+#include "core/base/command_line.h"
 #include "core/vision/enet_segmenter.h"
 #include "core/vision/patch_classifier_segmenter.h"
 
@@ -29,16 +30,9 @@ int main(int argc, char** argv) {
   po::positional_options_description positional;
   positional.add("photo", 1);
   po::variables_map vm;
-  try {
-    po::store(po::command_line_parser(argc, argv).options(desc).positional(positional).run(), vm);
-    if (vm.count("help") != 0) {
-      std::cout << desc << "\n";
-      return 0;
-    }
-    po::notify(vm);
-  } catch (const po::error& e) {
-    std::cerr << "citypose-segment: " << e.what() << "\n" << desc << "\n";
-    return 2;
+  if (auto exit_code =
+          citypose::ParseCommandLine("citypose-segment", argc, argv, desc, desc, positional, &vm)) {
+    return *exit_code;
   }
   std::unique_ptr<Segmenter> segmenter;
   if (backend == "patch") {

@@ -23,6 +23,7 @@
 #include <string>
 #include <vector>
 
+#include "core/base/command_line.h"
 #include "core/geo/rotation.h"
 #include "core/synth/camera_sampler.h"
 #include "core/synth/osm_scene_loader.h"
@@ -30,7 +31,6 @@
 #include "core/synth/scene_geometry.h"
 #include "core/synth/scene_renderer.h"
 #include "core/synth/texture_library.h"
-#include "tools/command_line.h"
 
 namespace po = boost::program_options;
 using nlohmann::json;
@@ -180,7 +180,7 @@ int Run(int argc, char** argv) {
                           Fmt(camera_options.portrait_probability)),
       "share of portrait images");
   po::variables_map vm;
-  if (auto exit_code = citypose::tools::ParseCommandLine("citypose-synth", argc, argv, desc, &vm)) {
+  if (auto exit_code = citypose::ParseCommandLine("citypose-synth", argc, argv, desc, &vm)) {
     return *exit_code;
   }
   if (count < 0) {

@@ -13,9 +13,9 @@
 #include <string>
 #include <vector>
 
+#include "core/base/command_line.h"
 #include "core/vision/patch_classifier_segmenter.h"
 #include "core/vision/segmentation_data.h"
-#include "tools/command_line.h"
 
 namespace po = boost::program_options;
 
@@ -58,8 +58,7 @@ int main(int argc, char** argv) {
       "scene-limit", po::value(&scene_limit)->default_value(0),
       "use only the first N scenes of each directory (0 = all)");
   po::variables_map vm;
-  if (auto exit_code =
-          citypose::tools::ParseCommandLine("citypose-train-seg", argc, argv, desc, &vm)) {
+  if (auto exit_code = citypose::ParseCommandLine("citypose-train-seg", argc, argv, desc, &vm)) {
     return *exit_code;
   }
   std::string error;
