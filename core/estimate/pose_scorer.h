@@ -15,6 +15,13 @@
 // ends are fractional rows and P is interpolated linearly between pixel borders, so L is
 // continuous in the pose and the local refinement can follow it.
 //
+// Each pixel counts once, as eq. 10 has it. A robust per-column version (a column's shortfall d
+// from its best possible sum counted as c log(1 + d / c), so that one badly segmented column
+// cannot outvote the rest) was measured and not kept: c = 100 nats lost 3 / 4 / 1 points within
+// 1 / 2 / 4 m at the true rotation (100 Lower East Side validation renders), and c = 300-3000
+// stayed within two points of eq. 10 there and in Heidelberg, with no consistent gain: the
+// misses seem to be regions the classifier gets wrong over many columns, not single columns.
+//
 // Roofs (eq. 12) are not modelled: from 1.6 m the flat roofs of a 2.5D model are not visible,
 // so p(roof) would only add a term that is zero for every hypothesis.
 //
@@ -36,7 +43,9 @@ struct PoseScorerOptions {
   // Score). 2 px at 1024 wide: 512 rays, and the likelihood still resolves 0.1 deg of yaw.
   int column_step_px = 2;
   // p(façade) is clamped to [min_probability, 1 - min_probability]: a classifier that is sure
-  // and wrong on a few pixels must not veto a pose.
+  // and wrong on a few pixels must not veto a pose. 0.005, 0.01 and 0.04 were measured with the
+  // shipped patch classifier (citypose-eval-translation, true rotation, 400 validation renders):
+  // within a point or two of 0.02 either way, no consistent gain.
   double min_probability = 0.02;
   double max_distance_m = 400.0;
   // Weight of the pixels below the horizon (upright rows under cy): the wall feet and the ground.

@@ -21,6 +21,10 @@
 namespace citypose {
 
 struct SegmenterProbabilityOptions {
+  // 0.5 makes a sure occluder neutral in eq. 10 (log p = log(1 - p)): it neither claims nor
+  // denies a wall. Measured with the shipped patch classifier at the true rotation (100 Lower
+  // East Side / 100 Heidelberg validation renders, citypose-eval-translation): most likely
+  // position within 1 m 73 / 75 % at 0.5, 63 / 52 % at 0.3, 62 / 59 % at 0.7.
   double occluder_share = 0.5;
   // Window where p(window) > window_share * p(façade) and p(façade) > min_facade.
   double window_share = 0.5;
