@@ -4,6 +4,15 @@
 #   ninja -C build-fuzz citypose-fuzz-localize-request && \
 #     build-fuzz/tests/fuzz/citypose-fuzz-localize-request -max_total_time=60 proto/examples
 # (the top-level CMakeLists adds -fsanitize=fuzzer-no-link,address,undefined to every target).
+# The photo-metadata fuzzer needs real EXIF to start from: libexif is not instrumented, so from
+# a corpus without EXIF it never gets past "no EXIF" (proto/examples: 298 edges in 2 min). Seed
+# it with the heads of the shared geotagged photos (nothing copied into the repository):
+#   mkdir -p /tmp/photo-seeds /tmp/photo-corpus && for f in ../shared/data/photos/*/*.jpg; do
+#     head -c 16384 "$f" > /tmp/photo-seeds/$(basename $(dirname "$f"))-$(basename "$f"); done
+#   build-fuzz/tests/fuzz/citypose-fuzz-photo-metadata -max_len=16384 -max_total_time=180 \
+#     /tmp/photo-corpus /tmp/photo-seeds
+# (measured with six of them, Lund 01-05 and Berlin 01: 2876 edges, 1.0 M runs in 3 min, no
+# crash).
 function(citypose_add_fuzzer name source)
   add_executable(${name} ${source})
   target_link_libraries(${name} PRIVATE ${ARGN})
