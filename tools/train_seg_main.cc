@@ -46,6 +46,8 @@ int main(int argc, char** argv) {
       po::value(&options.extra_window_cells_per_photo)
           ->default_value(options.extra_window_cells_per_photo),
       "window cells per photo added to the random ones (0: none)")(
+      "crop", po::value(&options.crop_fraction)->default_value(options.crop_fraction),
+      "also train on the centred crop of this fraction of each LabelMeFacade photo (0: off)")(
       "stride", po::value(&options.features.stride)->default_value(options.features.stride),
       "cell size in working pixels")("working-side",
                                      po::value(&options.features.working_long_side)

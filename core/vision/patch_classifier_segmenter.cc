@@ -584,7 +584,7 @@ std::string ReadForest(const cv::FileStorage& fs, const std::string& prefix, int
 // the random cells the forests grow on.
 struct TrainingGrid {
   int photo = 0;
-  bool mirrored = false;  // the calibration scores the originals only
+  bool augmented = false;  // a mirror image or a crop: the calibration scores the originals only
   PatchFeatures features;
   // context[s - 1]: the context columns stage s sees after the features, built out of fold
   // from stage s - 1's votes (StackContext's last PatchContextFeatureCount() columns; only
@@ -666,6 +666,9 @@ bool PatchTrainingOptions::IsValid(std::string* error) const {
   if (min_sample_count < 1) return fail("min_sample_count must be >= 1");
   if (cells_per_photo < 1) return fail("cells_per_photo must be >= 1");
   if (extra_window_cells_per_photo < 0) return fail("extra_window_cells_per_photo must be >= 0");
+  if (!(crop_fraction == 0.0 || (crop_fraction >= 0.3 && crop_fraction <= 0.95))) {
+    return fail("crop_fraction must be 0 (off) or in [0.3, 0.95]");
+  }
   if (!(calibration_fraction > 0.0 && calibration_fraction < 0.9)) {
     return fail("calibration_fraction must be in (0, 0.9)");
   }
@@ -748,23 +751,37 @@ StatusOr<PatchTrainingReport> TrainPatchClassifier(
   }
 
   std::vector<TrainingGrid> grids;
-  grids.reserve(stems.size() * 2);
+  grids.reserve(stems.size() * (options.crop_fraction > 0.0 ? 4 : 2));
   for (size_t i = 0; i < stems.size(); ++i) {
     StatusOr<LabelledPhoto> photo = ReadLabelledPhoto(stems[i]);
     if (!photo.ok()) return photo.status();
-    for (int flip = 0; flip < 2; ++flip) {
-      // Mirrored photos are as real as the originals (streets have no handedness): twice the
-      // data at the cost of one more feature pass.
+    // Variants 0 and 1: the photo and its mirror image, which is as real as the original
+    // (streets have no handedness): twice the data at the cost of one more feature pass.
+    // Variants 2 and 3: the same for the centred crop (crop_fraction).
+    const bool crop =
+        options.crop_fraction > 0.0 && stems[i].layout == LabelledPhotoRef::Layout::kLabelMeFacade;
+    for (int variant = 0; variant < (crop ? 4 : 2); ++variant) {
       cv::Mat bgr = photo->bgr, labels = photo->labels;
-      if (flip == 1) {
-        cv::flip(photo->bgr, bgr, 1);
-        cv::flip(photo->labels, labels, 1);
+      if (variant >= 2) {
+        const int w = std::max(1, static_cast<int>(bgr.cols * options.crop_fraction));
+        const int h = std::max(1, static_cast<int>(bgr.rows * options.crop_fraction));
+        const cv::Rect box((bgr.cols - w) / 2, (bgr.rows - h) / 2, w, h);
+        bgr = bgr(box).clone();
+        labels = labels(box).clone();
+      }
+      if (variant % 2 == 1) {
+        // Into new buffers: bgr and labels may share the photo's, which the crop reads next.
+        cv::Mat flipped_bgr, flipped_labels;
+        cv::flip(bgr, flipped_bgr, 1);
+        cv::flip(labels, flipped_labels, 1);
+        bgr = flipped_bgr;
+        labels = flipped_labels;
       }
       StatusOr<PatchFeatures> features = ExtractPatchFeatures(bgr, options.features);
       if (!features.ok()) return features.status();
       TrainingGrid g;
       g.photo = static_cast<int>(i);
-      g.mirrored = flip == 1;
+      g.augmented = variant != 0;
       g.outputs.create(features->grid_size, CV_8U);
       // The label at each cell centre: the pixel whose area contains it in the input photo.
       const double sx = static_cast<double>(labels.cols) / features->working_size.width;
@@ -857,7 +874,7 @@ StatusOr<PatchTrainingReport> TrainPatchClassifier(
     std::vector<const TrainingGrid*> held_grids;
     std::vector<std::vector<int>> held_votes;
     for (const TrainingGrid& g : grids) {
-      if (g.mirrored || !is_held[g.photo]) continue;
+      if (g.augmented || !is_held[g.photo]) continue;
       held_grids.push_back(&g);
       held_votes.push_back(GridVotes(*forest, g.StageSamples(stage)));
     }

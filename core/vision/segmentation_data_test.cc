@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -153,6 +154,47 @@ TEST(PatchTrainingSamplingTest, AddsTheRequestedWindowCells) {
   std::string error;
   EXPECT_FALSE(options.IsValid(&error));
   EXPECT_NE(error.find("extra_window_cells_per_photo"), std::string::npos);
+}
+
+// A LabelMeFacade photo in the dataset's layout (images/STEM.jpg, labels/STEM.png in its
+// palette): sky above a building, the boundary at `horizon` rows.
+LabelledPhotoRef WriteLabelMeFacadePhoto(const TempDir& dir, const std::string& stem, int horizon) {
+  std::filesystem::create_directories(dir.Path("images"));
+  std::filesystem::create_directories(dir.Path("labels"));
+  cv::Mat bgr(96, 128, CV_8UC3, cv::Scalar(90, 110, 140)), colour(96, 128, CV_8UC3);
+  bgr.rowRange(0, horizon).setTo(cv::Scalar(220, 170, 120));
+  colour.setTo(cv::Scalar(0, 0, 128));                         // building, RGB (128, 0, 0)
+  colour.rowRange(0, horizon).setTo(cv::Scalar(128, 128, 0));  // sky, RGB (0, 128, 128)
+  EXPECT_TRUE(cv::imwrite(dir.Path("images/" + stem + ".jpg"), bgr));
+  EXPECT_TRUE(cv::imwrite(dir.Path("labels/" + stem + ".png"), colour));
+  return {LabelledPhotoRef::Layout::kLabelMeFacade, dir.Path(""), stem};
+}
+
+// crop_fraction adds a centred crop, and its mirror image, of each LabelMeFacade photo and of
+// no render: with fewer random cells than any grid has, every grid gives exactly that many.
+TEST(PatchTrainingSamplingTest, CropsOnlyTheLabelMeFacadePhotos) {
+  TempDir dir("seg_train_crops");
+  std::vector<LabelledPhotoRef> photos = WriteScenes(dir, 2, 30, 10, 40);
+  photos.push_back(WriteLabelMeFacadePhoto(dir, "lmf_a", 36));
+  photos.push_back(WriteLabelMeFacadePhoto(dir, "lmf_b", 44));
+  PatchTrainingOptions options = SmallForestOptions(2, 4, 20);
+  options.context_stages = 0;
+  StatusOr<PatchTrainingReport> plain =
+      TrainPatchClassifier(photos, options, dir.Path("plain.yml.gz"), nullptr);
+  ASSERT_TRUE(plain.ok()) << plain.status().ToString();
+  EXPECT_EQ(plain->samples, 4 * 2 * 20);  // 4 photos, each mirrored
+  options.crop_fraction = 0.5;
+  StatusOr<PatchTrainingReport> cropped =
+      TrainPatchClassifier(photos, options, dir.Path("cropped.yml.gz"), nullptr);
+  ASSERT_TRUE(cropped.ok()) << cropped.status().ToString();
+  EXPECT_EQ(cropped->samples, plain->samples + 2 * 2 * 20);  // 2 LabelMeFacade crops, mirrored
+  EXPECT_EQ(cropped->photos, 4);
+  std::string error;
+  for (double bad : {0.2, 0.99, -0.5}) {
+    options.crop_fraction = bad;
+    EXPECT_FALSE(options.IsValid(&error)) << bad;
+    EXPECT_NE(error.find("crop_fraction"), std::string::npos);
+  }
 }
 
 TEST(PatchTrainingOptionsTest, ContextStagesAndFoldsAreChecked) {
