@@ -97,9 +97,9 @@ struct PatchTrainingOptions {
   // LabelMeFacade photos also train as the centred crop of this fraction of each side, and its
   // mirror image (0: off; else in [0.3, 0.95]). The 100 real photos are all the model sees of
   // real streets, and a crop shows the same street as a nearer camera or a longer lens would.
-  // Renders are not cropped (citypose-synth makes as many as wanted). Measured at 0.7, not yet
-  // shipped (models/README.md): LabelMeFacade val façade 0.801 and sky 0.822 against 0.792 /
-  // 0.817, the translation stage unchanged, but a 10.9 MB file with the shipped forest flags.
+  // Renders are not cropped (citypose-synth makes as many as wanted). Measured at 0.7 and not
+  // shipped (models/README.md): LabelMeFacade val façade 0.799 and sky 0.821 against 0.792 /
+  // 0.817, but the renders' positions got worse, and the file is 10.9 MB.
   double crop_fraction = 0.0;
   // Fraction of the training photos held out to fit the probability calibration; the final
   // forest is then grown on all photos.
