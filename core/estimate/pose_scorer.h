@@ -44,8 +44,8 @@ struct PoseScorerOptions {
   int column_step_px = 2;
   // p(façade) is clamped to [min_probability, 1 - min_probability]: a classifier that is sure
   // and wrong on a few pixels must not veto a pose. 0.005, 0.01 and 0.04 were measured with the
-  // shipped patch classifier (citypose-eval-translation, true rotation, 400 validation renders):
-  // within a point or two of 0.02 either way, no consistent gain.
+  // shipped patch classifier (citypose-eval-translation, true rotation, two or four sets of 100
+  // validation renders): within a point or two of 0.02 either way, no consistent gain.
   double min_probability = 0.02;
   double max_distance_m = 400.0;
   // Weight of the pixels below the horizon (upright rows under cy): the wall feet and the ground.
