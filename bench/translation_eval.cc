@@ -50,6 +50,9 @@ struct Row {
   bool full_localized = false;
   double full_conf = 0;
   double l_truth = 0, l_est = 0, margin = 0, deficit = 0, agreement = 0, hyps = 0, cols = 0;
+  // L(truth) - L(est) over the upright rows above the horizon only (the skyline and the walls'
+  // upper parts); the rest of L(truth) - L(est) is the wall feet and the ground.
+  double l_above_diff = 0;
 };
 
 double Quantile(std::vector<double> v, double q) {
@@ -204,9 +207,20 @@ int Run(int argc, char** argv) {
         StatusOr<PoseScorer> scorer =
             PoseScorer::Create(up, UprightValidMask(prob.facade.size(), *view), view->camera, 1.6,
                                options.translation.scorer);
-        if (scorer.ok()) {
+        PoseScorerOptions above_only = options.translation.scorer;
+        above_only.below_horizon_weight = 0.0;
+        StatusOr<PoseScorer> above = PoseScorer::Create(
+            up, UprightValidMask(prob.facade.size(), *view), view->camera, 1.6, above_only);
+        if (scorer.ok() && above.ok()) {
           row.l_truth = scorer->Score(local->index, truth_enu.head<2>(), view->heading_rad);
           row.l_est = est->log_likelihood;
+          // The answer's pose as the stage scored it: its yaw, and its residual tilt as a row
+          // shift and slope (PoseScorer::Score).
+          const double fy = view->camera.fy;
+          row.l_above_diff =
+              above->Score(local->index, truth_enu.head<2>(), view->heading_rad) -
+              above->Score(local->index, est->position, view->heading_rad + est->yaw_correction_rad,
+                           1, fy * std::tan(est->pitch_correction_rad), -est->roll_correction_rad);
         }
       }
       row.margin = est->margin_per_column;
@@ -244,10 +258,11 @@ int Run(int argc, char** argv) {
         "%s sensor %5.1f m %4.1f deg | true-R: %6.2f m conf %.2f margin %.3f deficit %.3f agree "
         "%.2f "
         "L(truth)-L(est) "
-        "%.0f cols %.0f hyps %.0f | full: %6.2f m %5.2f deg %s conf %.2f\n",
+        "%.0f (above the horizon %.0f) cols %.0f hyps %.0f | full: %6.2f m %5.2f deg %s conf "
+        "%.2f\n",
         stem.c_str(), row.sensor_m, row.sensor_rot_deg, row.truth_rot_m, row.truth_rot_conf,
-        row.margin, row.deficit, row.agreement, row.l_truth - row.l_est, row.cols, row.hyps,
-        row.full_m, row.full_rot_deg, row.full_localized ? "LOC" : "ORI", row.full_conf);
+        row.margin, row.deficit, row.agreement, row.l_truth - row.l_est, row.l_above_diff, row.cols,
+        row.hyps, row.full_m, row.full_rot_deg, row.full_localized ? "LOC" : "ORI", row.full_conf);
     std::fflush(stdout);
     rows.push_back(row);
   }
@@ -300,6 +315,25 @@ int Run(int argc, char** argv) {
       }
     }
     std::printf("| >= %.0f m | %d | %d | %d |\n", threshold, n, search, model);
+  }
+  // Where eq. 10 loses the truth: above the horizon (skyline, upper walls) or below it (wall
+  // feet, ground, where a classifier confuses a near wall's lower part with the pavement).
+  {
+    std::vector<double> above, below;
+    int above_prefers_truth = 0, below_prefers_truth = 0;
+    for (const Row& r : rows) {
+      if (!(r.truth_rot_m >= 1.0) || r.l_truth - r.l_est > kSearchToleranceNats) continue;
+      above.push_back(r.l_above_diff);
+      below.push_back(r.l_truth - r.l_est - r.l_above_diff);
+      above_prefers_truth += above.back() > 0.0;
+      below_prefers_truth += below.back() > 0.0;
+    }
+    std::printf(
+        "\n| eq. 10 prefers an answer >= 1 m off | scenes | rows above the horizon prefer the "
+        "truth | rows below it prefer the truth | median L(truth) - L(est), above / below (nats) "
+        "|\n|---|---|---|---|---|\n| true rotation | %zu | %d | %d | %.0f / %.0f |\n",
+        above.size(), above_prefers_truth, below_prefers_truth, Quantile(above, 0.5),
+        Quantile(below, 0.5));
   }
   {
     int reachable = 0;
