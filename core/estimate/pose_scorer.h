@@ -21,6 +21,8 @@
 // 1 / 2 / 4 m at the true rotation (100 Lower East Side validation renders), and c = 300-3000
 // stayed within two points of eq. 10 there and in Heidelberg, with no consistent gain: the
 // misses seem to be regions the classifier gets wrong over many columns, not single columns.
+// The same on the rows below the horizon alone (where the Lower East Side misses lose most):
+// c = 30 and 100 nats stayed within two points of eq. 10 in both cities.
 //
 // Roofs (eq. 12) are not modelled: from 1.6 m the flat roofs of a 2.5D model are not visible,
 // so p(roof) would only add a term that is zero for every hypothesis.

@@ -96,7 +96,11 @@ struct TranslationOptions {
   int num_rescored = 24;
   int num_refined = 8;
   double distinct_m = 1.5;
-  // Pattern search on (x, y, yaw): initial and final steps, and a cap on evaluations.
+  // Pattern search on (x, y, yaw): initial and final steps, and a cap on evaluations. Moves
+  // along the valley of a sideways step and a yaw turn that keeps the façades' median depth at
+  // the same bearing were added and measured, and not kept: with the classifier, at the true
+  // rotation, most likely within 1 m 73 -> 68 % (100 Lower East Side validation renders), and
+  // Localize() 59 / 72 / 76 -> 59 / 69 / 74 % within 1 / 2 / 4 m.
   double refine_step_m = 0.5;
   double refine_min_step_m = 0.04;
   double refine_yaw_step_deg = 0.4;
