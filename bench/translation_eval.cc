@@ -317,7 +317,9 @@ int Run(int argc, char** argv) {
     std::printf("| >= %.0f m | %d | %d | %d |\n", threshold, n, search, model);
   }
   // Where eq. 10 loses the truth: above the horizon (skyline, upper walls) or below it (wall
-  // feet, ground, where a classifier confuses a near wall's lower part with the pavement).
+  // feet and ground: in one Lower East Side miss looked at, the classifier took a near wall's
+  // grey lower part for the pavement, and the rows below the horizon preferred the answer by
+  // 27 800 nats while those above preferred the truth by 7 600).
   {
     std::vector<double> above, below;
     int above_prefers_truth = 0, below_prefers_truth = 0;
