@@ -88,8 +88,11 @@ void UseSegmenter(std::shared_ptr<const Segmenter> segmenter, LocalizerOptions* 
     // (citypose-eval-translation, true rotation, most likely position within 1 / 2 / 4 m, 100
     // Lower East Side / 100 Heidelberg validation renders; 73 / 84 / 85 and 75 / 79 / 83 % at
     // 0.3): 0.15 gave 77 / 85 / 88 and 71 / 77 / 81 %, 0.5 gave 71 / 82 / 85 and 74 / 78 / 83 %.
-    // The two cities pull opposite ways: in the Lower East Side misses the truth loses most
-    // below the horizon, in Heidelberg above it (the tool's split table).
+    // On the second validation sets (`--seed 80`, `--seed 79`) 0.15 gave 71 / 78 / 81 and
+    // 79 / 84 / 89 % against 69 / 77 / 80 and 79 / 83 / 88 %, but Localize()'s answers fell
+    // (within 1 m 57 -> 53 and 60 -> 58 %, confidence not refitted): no consistent gain. Where the
+    // truth loses (the tool's split table, median nats above / below the horizon over the misses):
+    // the Lower East Side sets 0 / -719 and 0 / -524, Heidelberg -687 / -200 and -152 / -464.
     options->translation.scorer.below_horizon_weight = 0.3;
     // Nor does it fix the residual pitch and roll (the refinement's row shift and slope of the
     // model intervals follow its boundaries, not the walls): off, 100 Lower East Side validation
