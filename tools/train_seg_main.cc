@@ -46,6 +46,10 @@ int main(int argc, char** argv) {
       po::value(&options.extra_window_cells_per_photo)
           ->default_value(options.extra_window_cells_per_photo),
       "window cells per photo added to the random ones (0: none)")(
+      "boundary-cells",
+      po::value(&options.extra_boundary_cells_per_render)
+          ->default_value(options.extra_boundary_cells_per_render),
+      "façade / sky-or-ground boundary cells per rendered scene added to the random ones")(
       "crop", po::value(&options.crop_fraction)->default_value(options.crop_fraction),
       "also train on the centred crop of this fraction of each LabelMeFacade photo (0: off)")(
       "stride", po::value(&options.features.stride)->default_value(options.features.stride),

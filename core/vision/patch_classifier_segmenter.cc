@@ -620,21 +620,55 @@ cv::Mat internal::StackContext(const cv::Mat& samples, const std::vector<int>& v
 
 std::vector<int> internal::SampleTrainingCells(const cv::Mat& outputs,
                                                const std::vector<int>& order, int cells_per_photo,
-                                               int extra_window_cells) {
+                                               int extra_window_cells, int extra_boundary_cells) {
   static const int window_output = OutputOfLabel(static_cast<int>(SegClass::kWindow));
-  const auto output_at = [&](int cell) {
-    return outputs.at<uint8_t>(cell / outputs.cols, cell % outputs.cols);
+  static const int wall_output = OutputOfLabel(static_cast<int>(SegClass::kFacade));
+  static const int sky_output = OutputOfLabel(static_cast<int>(SegClass::kSky));
+  static const int ground_output = OutputOfLabel(static_cast<int>(SegClass::kGround));
+  const auto output_at = [&](int x, int y) { return outputs.at<uint8_t>(y, x); };
+  // 1 on the model's side of eq. 10 (wall, window), 0 on the other (sky, ground), -1 for the
+  // classes the map knows nothing of and unlabelled cells.
+  const auto side = [&](int output) {
+    if (output == wall_output || output == window_output) return 1;
+    if (output == sky_output || output == ground_output) return 0;
+    return -1;
+  };
+  const auto on_boundary = [&](int cell) {
+    const int x = cell % outputs.cols;
+    const int y = cell / outputs.cols;
+    const int here = side(output_at(x, y));
+    if (here < 0) return false;
+    constexpr int kDx[4] = {1, -1, 0, 0};
+    constexpr int kDy[4] = {0, 0, 1, -1};
+    for (int d = 0; d < 4; ++d) {
+      const int nx = x + kDx[d];
+      const int ny = y + kDy[d];
+      if (nx < 0 || ny < 0 || nx >= outputs.cols || ny >= outputs.rows) continue;
+      const int there = side(output_at(nx, ny));
+      if (there >= 0 && there != here) return true;
+    }
+    return false;
   };
   std::vector<int> sampled;
   const size_t random_cells = std::min<size_t>(order.size(), std::max(0, cells_per_photo));
   for (size_t k = 0; k < random_cells; ++k) {
-    if (output_at(order[k]) != 255) sampled.push_back(order[k]);
-  }
-  // The rest of the shuffled order, in order: the extra window cells are random too.
-  for (size_t k = random_cells; k < order.size() && extra_window_cells > 0; ++k) {
-    if (output_at(order[k]) == window_output) {
+    if (output_at(order[k] % outputs.cols, order[k] / outputs.cols) != 255) {
       sampled.push_back(order[k]);
+    }
+  }
+  // The rest of the shuffled order, in order: the extra cells are random too.
+  std::vector<bool> taken(order.size() - random_cells, false);
+  for (size_t k = random_cells; k < order.size() && extra_window_cells > 0; ++k) {
+    if (output_at(order[k] % outputs.cols, order[k] / outputs.cols) == window_output) {
+      sampled.push_back(order[k]);
+      taken[k - random_cells] = true;
       --extra_window_cells;
+    }
+  }
+  for (size_t k = random_cells; k < order.size() && extra_boundary_cells > 0; ++k) {
+    if (!taken[k - random_cells] && on_boundary(order[k])) {
+      sampled.push_back(order[k]);
+      --extra_boundary_cells;
     }
   }
   return sampled;
@@ -666,6 +700,9 @@ bool PatchTrainingOptions::IsValid(std::string* error) const {
   if (min_sample_count < 1) return fail("min_sample_count must be >= 1");
   if (cells_per_photo < 1) return fail("cells_per_photo must be >= 1");
   if (extra_window_cells_per_photo < 0) return fail("extra_window_cells_per_photo must be >= 0");
+  if (extra_boundary_cells_per_render < 0) {
+    return fail("extra_boundary_cells_per_render must be >= 0");
+  }
   if (!(crop_fraction == 0.0 || (crop_fraction >= 0.3 && crop_fraction <= 0.95))) {
     return fail("crop_fraction must be 0 (off) or in [0.3, 0.95]");
   }
@@ -799,8 +836,10 @@ StatusOr<PatchTrainingReport> TrainPatchClassifier(
       std::vector<int> order(features->grid_size.area());
       std::iota(order.begin(), order.end(), 0);
       std::shuffle(order.begin(), order.end(), rng);
-      g.sampled = internal::SampleTrainingCells(g.outputs, order, options.cells_per_photo,
-                                                options.extra_window_cells_per_photo);
+      const bool render = stems[i].layout != LabelledPhotoRef::Layout::kLabelMeFacade;
+      g.sampled = internal::SampleTrainingCells(
+          g.outputs, order, options.cells_per_photo, options.extra_window_cells_per_photo,
+          render ? options.extra_boundary_cells_per_render : 0);
       g.features = std::move(*features);
       grids.push_back(std::move(g));
     }

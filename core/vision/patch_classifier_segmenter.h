@@ -46,10 +46,13 @@ cv::Mat StackContext(const cv::Mat& samples, const std::vector<int>& votes, cv::
                      int trees);
 // The cells a training grid grows forests on (exposed for tests): the labelled ones among the
 // first `cells_per_photo` of the shuffled `order`, then up to `extra_window_cells` window
-// cells from the rest of it, in order. `outputs` holds each cell's forest output (CV_8U,
-// 255 = unlabelled).
+// cells from the rest of it, in order, then up to `extra_boundary_cells` others from the rest
+// that lie on a boundary eq. 10 scores: a wall or window cell with a sky or ground cell among
+// its four neighbours, or the other way round. `outputs` holds each cell's forest output
+// (CV_8U, 255 = unlabelled).
 std::vector<int> SampleTrainingCells(const cv::Mat& outputs, const std::vector<int>& order,
-                                     int cells_per_photo, int extra_window_cells);
+                                     int cells_per_photo, int extra_window_cells,
+                                     int extra_boundary_cells = 0);
 }  // namespace internal
 
 struct PatchFeatureOptions {
@@ -94,6 +97,12 @@ struct PatchTrainingOptions {
   // Window cells per photo added to the random ones (0: none). Windows are 3 % of LabelMeFacade's
   // pixels, so random cells give the forest few to learn the served window mask from.
   int extra_window_cells_per_photo = 0;
+  // Cells on a wall-or-window / sky-or-ground boundary per rendered scene, added to the random
+  // ones (0: none). Eq. 10 is decided at those boundaries (the skyline, the walls' feet and
+  // edges), and random cells are mostly inside large regions. Renders only: their labels are
+  // exact to the pixel, LabelMeFacade's polygons are not (with them too, 50 per photo, the
+  // real photos' sky IoU fell from 0.817 to 0.805).
+  int extra_boundary_cells_per_render = 0;
   // LabelMeFacade photos also train as the centred crop of this fraction of each side, and its
   // mirror image (0: off; else in [0.3, 0.95]). The 100 real photos are all the model sees of
   // real streets, and a crop shows the same street as a nearer camera or a longer lens would.

@@ -336,6 +336,38 @@ TEST(PatchClassifierSegmenterTest, SampleTrainingCellsAddsWindowsPastTheRandomPr
   EXPECT_EQ(internal::SampleTrainingCells(outputs, order, 100, 10).size(), 19u);
 }
 
+// Boundary cells: past the random prefix and the window cells, only cells with a neighbour on
+// the other side of eq. 10 (wall or window against sky or ground), none taken twice.
+TEST(PatchClassifierSegmenterTest, SampleTrainingCellsAddsFacadeBoundariesPastTheWindows) {
+  constexpr uint8_t kWall = 1, kSky = 2, kVegetation = 3, kWindow = 5;  // forest outputs
+  // 4 x 5 cells: sky in row 0, wall below, one window (cell 12) and one tree (cell 19).
+  cv::Mat outputs(4, 5, CV_8U, cv::Scalar(kWall));
+  for (int x = 0; x < 5; ++x) outputs.at<uint8_t>(0, x) = kSky;
+  outputs.at<uint8_t>(2, 2) = kWindow;      // cell 12: inside the wall, no boundary
+  outputs.at<uint8_t>(3, 4) = kVegetation;  // cell 19: neither side
+  const std::vector<int> order = {12, 0,  17, 3,  19, 6,  1,  11, 2, 14,
+                                  9,  16, 4,  13, 7,  18, 15, 10, 8, 5};
+  // Prefix {12, 0}; no windows past it; the boundary cells past it are 3, 6, 1, 2, 9, 4, 7, 8, 5
+  // (row 0 against row 1), in order; 17, 19, 11, 14, 16, 13, 18, 15 and 10 are not.
+  EXPECT_EQ(internal::SampleTrainingCells(outputs, order, 2, 0, 3),
+            (std::vector<int>{12, 0, 3, 6, 1}));
+  EXPECT_EQ(internal::SampleTrainingCells(outputs, order, 2, 0, 100),
+            (std::vector<int>{12, 0, 3, 6, 1, 2, 9, 4, 7, 8, 5}));
+  EXPECT_EQ(internal::SampleTrainingCells(outputs, order, 2, 0, 0), (std::vector<int>{12, 0}));
+  // A window on the skyline is taken once, by the window pass.
+  outputs.at<uint8_t>(1, 1) = kWindow;  // cell 6
+  EXPECT_EQ(internal::SampleTrainingCells(outputs, order, 2, 1, 3),
+            (std::vector<int>{12, 0, 6, 3, 1, 2}));
+}
+
+TEST(PatchClassifierSegmenterTest, TrainingOptionsRejectNegativeBoundaryCells) {
+  PatchTrainingOptions options;
+  options.extra_boundary_cells_per_render = -1;
+  std::string error;
+  EXPECT_FALSE(options.IsValid(&error));
+  EXPECT_NE(error.find("extra_boundary_cells_per_render"), std::string::npos);
+}
+
 // Measured with the committed model on val photos 1-5 (citypose-eval-seg --limit 5), minus a
 // margin for other OpenCV builds and JPEG decoders.
 constexpr double kFacadeFloor = 0.70;  // measured 0.793 (the previous model: 0.774)
