@@ -56,24 +56,24 @@ FacadeProbabilityProvider MakeSegmenterProbabilityProvider(
 TranslationConfidenceCalibration PatchClassifierConfidenceCalibration() {
   TranslationConfidenceCalibration c;
   // citypose-fit-confidence on 350 renders of maps no evaluation uses (models/README.md). At
-  // 0.6 there: 276 localized, 65 / 77 / 83 % of the answers within 1 / 2 / 4 m, 0.3 % worse
+  // 0.6 there: 286 localized, 65 / 79 / 85 % of the answers within 1 / 2 / 4 m, 0.9 % worse
   // than the sensor by any amount. The gate is the lowest with at most 1 % of the answers worse
   // than the sensor by more than 1 m, on 400 validation scenes (Lower East Side and Heidelberg, 200
-  // each, pooled): at 0.6, 60 / 69 / 75 % within 1 / 2 / 4 m, 0.8 % worse by more than 1 m
-  // (2.0 % by any amount); at 0.5, 62 / 70 / 77 % and 1.5 %.
-  c.weights = {-0.443, 1.258, 0.064, -0.669, -1.203, -0.391, 0.322};
+  // each, pooled): at 0.6, 62 / 72 / 77 % within 1 / 2 / 4 m, 1.0 % worse by more than 1 m
+  // (1.5 % by any amount); at 0.5, 63 / 74 / 79 % and 1.8 %.
+  c.weights = {-0.414, 1.156, 0.027, -0.731, -1.126, -0.303, 0.362};
   c.min_confidence = 0.6;
   return c;
 }
 
 PositionUncertaintyCalibration PatchClassifierUncertaintyCalibration() {
-  // citypose-fit-confidence on the same 350 renders: of the 277 most likely positions within
-  // 2 m, 61.7 / 87.0 / 93.9 % inside their 1 / 2 / 3-sigma ellipses (a Gaussian: 39.3 / 86.5
+  // citypose-fit-confidence on the same 350 renders: of the 286 most likely positions within
+  // 2 m, 67.1 / 87.1 / 94.4 % inside their 1 / 2 / 3-sigma ellipses (a Gaussian: 39.3 / 86.5
   // / 98.9 %; the errors have heavier tails than a Gaussian). The temperature says eq. 10's
   // curvature overstates the information by three and a half decades.
   PositionUncertaintyCalibration c;
-  c.temperature = 3652.0;
-  c.floor_m = 0.275;
+  c.temperature = 4217.0;
+  c.floor_m = 0.25;
   return c;
 }
 
