@@ -625,7 +625,9 @@ std::vector<int> internal::SampleTrainingCells(const cv::Mat& outputs,
   static const int wall_output = OutputOfLabel(static_cast<int>(SegClass::kFacade));
   static const int sky_output = OutputOfLabel(static_cast<int>(SegClass::kSky));
   static const int ground_output = OutputOfLabel(static_cast<int>(SegClass::kGround));
-  const auto output_at = [&](int x, int y) { return outputs.at<uint8_t>(y, x); };
+  const auto output_at = [&](int cell) {
+    return outputs.at<uint8_t>(cell / outputs.cols, cell % outputs.cols);
+  };
   // 1 on the model's side of eq. 10 (wall, window), 0 on the other (sky, ground), -1 for the
   // classes the map knows nothing of and unlabelled cells.
   const auto side = [&](int output) {
@@ -636,7 +638,7 @@ std::vector<int> internal::SampleTrainingCells(const cv::Mat& outputs,
   const auto on_boundary = [&](int cell) {
     const int x = cell % outputs.cols;
     const int y = cell / outputs.cols;
-    const int here = side(output_at(x, y));
+    const int here = side(output_at(cell));
     if (here < 0) return false;
     constexpr int kDx[4] = {1, -1, 0, 0};
     constexpr int kDy[4] = {0, 0, 1, -1};
@@ -644,7 +646,7 @@ std::vector<int> internal::SampleTrainingCells(const cv::Mat& outputs,
       const int nx = x + kDx[d];
       const int ny = y + kDy[d];
       if (nx < 0 || ny < 0 || nx >= outputs.cols || ny >= outputs.rows) continue;
-      const int there = side(output_at(nx, ny));
+      const int there = side(outputs.at<uint8_t>(ny, nx));
       if (there >= 0 && there != here) return true;
     }
     return false;
@@ -652,14 +654,12 @@ std::vector<int> internal::SampleTrainingCells(const cv::Mat& outputs,
   std::vector<int> sampled;
   const size_t random_cells = std::min<size_t>(order.size(), std::max(0, cells_per_photo));
   for (size_t k = 0; k < random_cells; ++k) {
-    if (output_at(order[k] % outputs.cols, order[k] / outputs.cols) != 255) {
-      sampled.push_back(order[k]);
-    }
+    if (output_at(order[k]) != 255) sampled.push_back(order[k]);
   }
   // The rest of the shuffled order, in order: the extra cells are random too.
   std::vector<bool> taken(order.size() - random_cells, false);
   for (size_t k = random_cells; k < order.size() && extra_window_cells > 0; ++k) {
-    if (output_at(order[k] % outputs.cols, order[k] / outputs.cols) == window_output) {
+    if (output_at(order[k]) == window_output) {
       sampled.push_back(order[k]);
       taken[k - random_cells] = true;
       --extra_window_cells;
