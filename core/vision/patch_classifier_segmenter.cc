@@ -795,8 +795,9 @@ StatusOr<PatchTrainingReport> TrainPatchClassifier(
     // Variants 0 and 1: the photo and its mirror image, which is as real as the original
     // (streets have no handedness): twice the data at the cost of one more feature pass.
     // Variants 2 and 3: the same for the centred crop (crop_fraction).
-    const bool crop =
-        options.crop_fraction > 0.0 && stems[i].layout == LabelledPhotoRef::Layout::kLabelMeFacade;
+    // Crops are for the real photos, boundary cells for the renders (the options say why).
+    const bool real_photo = stems[i].layout == LabelledPhotoRef::Layout::kLabelMeFacade;
+    const bool crop = options.crop_fraction > 0.0 && real_photo;
     for (int variant = 0; variant < (crop ? 4 : 2); ++variant) {
       cv::Mat bgr = photo->bgr, labels = photo->labels;
       if (variant >= 2) {
@@ -836,10 +837,9 @@ StatusOr<PatchTrainingReport> TrainPatchClassifier(
       std::vector<int> order(features->grid_size.area());
       std::iota(order.begin(), order.end(), 0);
       std::shuffle(order.begin(), order.end(), rng);
-      const bool render = stems[i].layout != LabelledPhotoRef::Layout::kLabelMeFacade;
       g.sampled = internal::SampleTrainingCells(
           g.outputs, order, options.cells_per_photo, options.extra_window_cells_per_photo,
-          render ? options.extra_boundary_cells_per_render : 0);
+          real_photo ? 0 : options.extra_boundary_cells_per_render);
       g.features = std::move(*features);
       grids.push_back(std::move(g));
     }
