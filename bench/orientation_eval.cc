@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "bench/yud_orientation.h"
+#include "core/base/allocator.h"
 
 namespace citypose {
 namespace {
@@ -291,4 +292,7 @@ int Main(int argc, char** argv) {
 }  // namespace
 }  // namespace citypose
 
-int main(int argc, char** argv) { return citypose::Main(argc, argv); }
+int main(int argc, char** argv) {
+  citypose::KeepLargeBuffersInHeap();
+  return citypose::Main(argc, argv);
+}

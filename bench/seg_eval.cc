@@ -28,6 +28,7 @@
 #include <string>
 #include <vector>
 
+#include "core/base/allocator.h"
 #include "core/estimate/segmenter_probability.h"
 #include "core/vision/enet_segmenter.h"
 #include "core/vision/patch_classifier_segmenter.h"
@@ -112,6 +113,7 @@ double Median(std::vector<double> v) {
 }  // namespace citypose
 
 int main(int argc, char** argv) {
+  citypose::KeepLargeBuffersInHeap();
   using namespace citypose;
   std::string data_dir =
       std::string(CITYPOSE_SOURCE_DIR) + "/../shared/data/segmentation/labelmefacade";

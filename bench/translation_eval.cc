@@ -23,6 +23,7 @@
 #include <string>
 #include <vector>
 
+#include "core/base/allocator.h"
 #include "core/estimate/localizer.h"
 #include "core/estimate/pose_scorer.h"
 #include "core/estimate/segmenter_probability.h"
@@ -378,4 +379,7 @@ int Run(int argc, char** argv) {
 }  // namespace
 }  // namespace citypose
 
-int main(int argc, char** argv) { return citypose::Run(argc, argv); }
+int main(int argc, char** argv) {
+  citypose::KeepLargeBuffersInHeap();
+  return citypose::Run(argc, argv);
+}

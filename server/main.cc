@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
+#include "core/base/allocator.h"
 #include "core/vision/patch_classifier_segmenter.h"
 #include "server/api_keys.h"
 #include "server/city_map_backend.h"
@@ -38,6 +39,7 @@ int Fail(const std::string& message) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  citypose::KeepLargeBuffersInHeap();
   ServerOptions options;
   size_t cache_mb = 256;
   std::string facade_model = "auto";

@@ -36,6 +36,7 @@
 #include <thread>
 #include <vector>
 
+#include "core/base/allocator.h"
 #include "core/base/command_line.h"
 #include "core/estimate/localizer.h"
 #include "core/estimate/segmenter_probability.h"
@@ -573,4 +574,7 @@ int Run(int argc, char** argv) {
 }  // namespace
 }  // namespace citypose
 
-int main(int argc, char** argv) { return citypose::Run(argc, argv); }
+int main(int argc, char** argv) {
+  citypose::KeepLargeBuffersInHeap();
+  return citypose::Run(argc, argv);
+}

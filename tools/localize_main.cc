@@ -36,6 +36,7 @@
 #include <utility>
 #include <vector>
 
+#include "core/base/allocator.h"
 #include "core/base/status.h"
 #include "core/estimate/localize_types.h"
 #include "core/estimate/position_uncertainty.h"
@@ -321,4 +322,7 @@ int Main(int argc, char** argv) {
 }  // namespace
 }  // namespace citypose
 
-int main(int argc, char** argv) { return citypose::Main(argc, argv); }
+int main(int argc, char** argv) {
+  citypose::KeepLargeBuffersInHeap();
+  return citypose::Main(argc, argv);
+}

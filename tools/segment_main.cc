@@ -10,6 +10,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <string>
 
+#include "core/base/allocator.h"
 #include "core/base/command_line.h"
 #include "core/vision/enet_segmenter.h"
 #include "core/vision/patch_classifier_segmenter.h"
@@ -17,6 +18,7 @@
 namespace po = boost::program_options;
 
 int main(int argc, char** argv) {
+  citypose::KeepLargeBuffersInHeap();
   using namespace citypose;
   std::string photo_path, out, backend, model, overlay;
   po::options_description desc("citypose-segment PHOTO --out LABELS.png");

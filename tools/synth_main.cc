@@ -23,6 +23,7 @@
 #include <string>
 #include <vector>
 
+#include "core/base/allocator.h"
 #include "core/base/command_line.h"
 #include "core/geo/rotation.h"
 #include "core/synth/camera_sampler.h"
@@ -313,4 +314,7 @@ int Run(int argc, char** argv) {
 }  // namespace
 }  // namespace citypose
 
-int main(int argc, char** argv) { return citypose::Run(argc, argv); }
+int main(int argc, char** argv) {
+  citypose::KeepLargeBuffersInHeap();
+  return citypose::Run(argc, argv);
+}

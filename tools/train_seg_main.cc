@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "core/base/allocator.h"
 #include "core/base/command_line.h"
 #include "core/vision/patch_classifier_segmenter.h"
 #include "core/vision/segmentation_data.h"
@@ -20,6 +21,7 @@
 namespace po = boost::program_options;
 
 int main(int argc, char** argv) {
+  citypose::KeepLargeBuffersInHeap();
   using namespace citypose;
   std::string data_dir, out;
   PatchTrainingOptions options;
