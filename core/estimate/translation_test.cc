@@ -580,6 +580,63 @@ TEST(SegmenterProbabilityTest, OccludersCountHalfAndWindowsFollowTheSegmenterRul
   EXPECT_EQ(p->window_mask.at<uint8_t>(12, 2), 0);     // 0.1 < 0.5 * 0.4
 }
 
+// Combining at the working size and upsampling once must give what upsampling every class and
+// combining at full size gives (bilinear upsampling is linear), on maps that vary per pixel.
+TEST(SegmenterProbabilityTest, CombiningBeforeUpsamplingEqualsUpsamplingEachClass) {
+  SegmentationResult seg;
+  seg.working_size = cv::Size(16, 12);
+  seg.input_size = cv::Size(100, 75);
+  cv::RNG rng(7);
+  for (cv::Mat& m : seg.probabilities) {
+    m.create(seg.working_size, CV_32F);
+    rng.fill(m, cv::RNG::UNIFORM, 0.0, 0.5);
+  }
+  seg.window_probability.create(seg.working_size, CV_32F);
+  rng.fill(seg.window_probability, cv::RNG::UNIFORM, 0.0, 0.4);
+  const SegmenterProbabilityOptions options;
+  StatusOr<FacadeProbabilityMap> p = FacadeProbabilityFromSegmentation(seg, seg.input_size);
+  ASSERT_TRUE(p.ok()) << p.status().ToString();
+  const auto up = [&](SegClass c) { return seg.ProbabilityAt(c, seg.input_size); };
+  cv::Mat facade = up(SegClass::kFacade);
+  cv::Mat expected = facade + up(SegClass::kRoof) +
+                     options.occluder_share * (up(SegClass::kVegetation) + up(SegClass::kOther));
+  cv::min(expected, 1.0, expected);
+  EXPECT_LT(cv::norm(p->facade, expected, cv::NORM_INF), 1e-5);
+  const cv::Mat window = up(SegClass::kWindow);
+  int differ = 0;
+  int ties = 0;
+  for (int v = 0; v < facade.rows; ++v) {
+    for (int u = 0; u < facade.cols; ++u) {
+      const float f = facade.at<float>(v, u);
+      const float w = window.at<float>(v, u);
+      const bool want = w > options.window_share * f && f > options.min_facade;
+      if ((p->window_mask.at<uint8_t>(v, u) != 0) != want) ++differ;
+      if (std::abs(w - options.window_share * f) < 1e-5f ||
+          std::abs(f - options.min_facade) < 1e-5f) {
+        ++ties;
+      }
+    }
+  }
+  EXPECT_LE(differ, ties);  // only where the two sides are equal to float rounding
+  EXPECT_GT(cv::countNonZero(p->window_mask), 0);
+}
+
+TEST(SegmenterProbabilityTest, MapsOfDifferentSizesAreAnErrorNotAnException) {
+  SegmentationResult seg;
+  seg.working_size = cv::Size(8, 6);
+  seg.input_size = cv::Size(32, 24);
+  for (cv::Mat& m : seg.probabilities) m = cv::Mat(seg.working_size, CV_32F, cv::Scalar(0.2f));
+  seg.probabilities[static_cast<int>(SegClass::kSky)] = cv::Mat(3, 4, CV_32F, cv::Scalar(0.2f));
+  EXPECT_EQ(FacadeProbabilityFromSegmentation(seg, seg.input_size).status().code(),
+            StatusCode::kInvalidArgument);
+  seg.probabilities[static_cast<int>(SegClass::kSky)] =
+      cv::Mat(seg.working_size, CV_32F, cv::Scalar(0.2f));
+  ASSERT_TRUE(FacadeProbabilityFromSegmentation(seg, seg.input_size).ok());
+  seg.window_probability = cv::Mat(5, 5, CV_32F, cv::Scalar(0.1f));
+  EXPECT_EQ(FacadeProbabilityFromSegmentation(seg, seg.input_size).status().code(),
+            StatusCode::kInvalidArgument);
+}
+
 // A segmenter that answers one flat map: enough to see what UseSegmenter wires per name.
 class FlatSegmenter final : public Segmenter {
  public:
