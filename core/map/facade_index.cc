@@ -325,15 +325,33 @@ void FacadeIndex::CastColumns(const Eigen::Vector2d& origin, const Eigen::Vector
     return (forward.x() * p.y() - forward.y() * p.x()) / det;
   };
   // Columns whose slope lies in [lo, hi], widened by one column each side: the span only
-  // selects candidates, IntersectRaySegment decides.
+  // selects candidates, IntersectRaySegment decides. The scorer's slopes are evenly spaced
+  // (pixel columns), so an interpolated guess walked to the exact bound replaces the binary
+  // searches (they were a third of the scorer's stages); the walk keeps it exact for any ascending
+  // slopes, and uneven ones fall back to the binary search.
+  const double slope_step = n > 1 ? (slopes[n - 1] - slopes[0]) / static_cast<double>(n - 1) : 0.0;
+  const double inv_step = slope_step > 0.0 ? 1.0 / slope_step : 0.0;
+  // Index of the first slope > x (strict) or >= x, as std::upper_bound / std::lower_bound.
+  const auto bound_index = [&](double x, bool strict) {
+    const auto before = [&](size_t k) { return strict ? slopes[k] <= x : slopes[k] < x; };
+    if (inv_step > 0.0 && std::isfinite(x)) {
+      const double guess = std::clamp((x - slopes[0]) * inv_step, 0.0, static_cast<double>(n));
+      size_t k = static_cast<size_t>(std::ceil(guess));
+      constexpr int kMaxWalk = 4;
+      for (int walk = 0; walk < kMaxWalk && k > 0 && !before(k - 1); ++walk) --k;
+      for (int walk = 0; walk < kMaxWalk && k < n && before(k); ++walk) ++k;
+      if ((k == 0 || before(k - 1)) && (k == n || !before(k))) return k;
+    }
+    return static_cast<size_t>((strict ? std::upper_bound(slopes.begin(), slopes.end(), x)
+                                       : std::lower_bound(slopes.begin(), slopes.end(), x)) -
+                               slopes.begin());
+  };
   const auto first_at_least = [&](double lo) {
-    const size_t k =
-        static_cast<size_t>(std::lower_bound(slopes.begin(), slopes.end(), lo) - slopes.begin());
+    const size_t k = bound_index(lo, false);
     return k > 0 ? k - 1 : 0;
   };
   const auto last_at_most = [&](double hi) {
-    const size_t k =
-        static_cast<size_t>(std::upper_bound(slopes.begin(), slopes.end(), hi) - slopes.begin());
+    const size_t k = bound_index(hi, true);
     return std::min(k, n - 1);  // == index of the last <= hi, plus one
   };
   const double max_t_any = *std::max_element(t_max.begin(), t_max.end());

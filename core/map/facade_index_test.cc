@@ -430,6 +430,14 @@ TEST_P(FacadeIndexExactness, CastColumnsEqualsCastColumn) {
     const double fx = 200.0 + 800.0 * unit(rng);
     std::vector<double> slopes;
     for (int u = 0; u < width; ++u) slopes.push_back((u - (width - 1) / 2.0) / fx);
+    // Uneven spacing (equal angles, not equal pixels) and repeated slopes: CastColumns guesses
+    // column bounds from the mean spacing and must stay exact when the guess is far off.
+    if (camera % 9 == 3) {  // 1024 columns: far from even
+      for (int u = 0; u < width; ++u) slopes[u] = std::tan(1.2 * (u - (width - 1) / 2.0) / width);
+    }
+    if (camera % 9 == 6) {
+      for (int u = 0; u < width; ++u) slopes[u] = slopes[u / 3 * 3];
+    }
     const double max_distance = camera % 5 == 0 ? kInf : 40.0 + 200.0 * unit(rng);
     const double camera_height = camera % 7 == 0 ? 70.0 : 1.6;
     std::vector<ColumnCast> got;
