@@ -380,8 +380,14 @@ void FacadeIndex::CastColumns(const Eigen::Vector2d& origin, const Eigen::Vector
     if (z_min > scale) {
       const double sa = lateral(pa) / za;
       const double sb = lateral(pb) / zb;
-      k0 = first_at_least(std::min(sa, sb));
-      k1 = last_at_most(std::max(sa, sb));
+      const double lo = std::min(sa, sb);
+      const double hi = std::max(sa, sb);
+      // Wholly beside the view, past the outer columns by more than the rounding: no column
+      // can cross it (a third of the façades the scorer passes, each sorted below otherwise).
+      const double slack = 1e-9 * (1.0 + std::abs(lo) + std::abs(hi));
+      if (hi < slopes[0] - slack || lo > slopes[n - 1] + slack) continue;
+      k0 = first_at_least(lo);
+      k1 = last_at_most(hi);
     } else if (z_max > scale) {
       // Crosses the camera's lateral line: the part in front spans from the front endpoint's
       // slope to +-infinity, on the side where the segment passes the camera.
