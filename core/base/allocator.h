@@ -11,8 +11,8 @@ namespace citypose {
 // Why: one request allocates and frees dozens of full-resolution maps (3 MB per float plane at
 // 1024x768). As fresh mappings each costs a page fault per 4 KiB on first touch, which is
 // slow on this project's VM: with these settings Localize()'s median fell from 159-169 to
-// 137-151 ms on 30 renders, run four times back to back (README, "Speed"). The price is that
-// each thread's arena keeps its high-water mark (tens of MB per worker) instead of unmapping
+// 137-151 ms on 30 renders, run four times back to back (README, "Where it stands"). The price is
+// that each thread's arena keeps its high-water mark (tens of MB per worker) instead of unmapping
 // it.
 //
 // Returns false where the C library has no such knobs (then nothing changes). Call it once,

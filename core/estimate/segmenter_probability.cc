@@ -34,8 +34,7 @@ StatusOr<FacadeProbabilityMap> FacadeProbabilityFromSegmentation(
   }
   // Combined at the segmenter's resolution and upsampled once: bilinear upsampling is linear, so
   // this equals combining the upsampled maps (to float rounding), without a full-resolution
-  // plane per class and per temporary (those took 24 ms of a 1024x768 request under glibc's
-  // default allocator, 1.9 ms with KeepLargeBuffersInHeap; about 1 ms less now).
+  // plane per class and per temporary.
   const cv::Mat& facade = segmentation.probability(SegClass::kFacade);
   const cv::Mat combined =
       facade + segmentation.probability(SegClass::kRoof) +
