@@ -109,7 +109,10 @@ void UseSegmenter(std::shared_ptr<const Segmenter> segmenter, LocalizerOptions* 
     // Nor does it fix the residual pitch and roll (the refinement's row shift and slope of the
     // model intervals follow its boundaries, not the walls): off, 100 Lower East Side validation
     // renders gave rotation < 1 deg 94 instead of 88 % and position < 1 m 30 instead of 26 %;
-    // 100 Heidelberg 69 / 29 instead of 61 / 20 %. The label oracle keeps it.
+    // 100 Heidelberg 69 / 29 instead of 61 / 20 %. The label oracle keeps it. Re-measured with
+    // the model of 6cc74d3 (citypose-eval-translation, Localize() within 1 / 2 / 4 m, the 4
+    // validation sets pooled: 62.3 / 71.5 / 77.0 % off): a 0.3 deg step gave 57.3 / 66.3 /
+    // 74.0 %, a 0.15 deg step within 1 deg 58.5 / 68.3 / 73.8 %.
     options->translation.refine_tilt_step_deg = 0.0;
   }
   options->facade_probability =

@@ -255,6 +255,10 @@ std::vector<int> GridVotes(const FlatForest& forest, const cv::Mat& samples) {
   const int cells = samples.rows;
   // Tree by tree over all cells: a tree's top levels stay in cache for the whole grid, which
   // is several times faster than walking every tree per cell once the forest exceeds the cache.
+  // Measured slower (Segment() per 1024x768 photo, medians, back to back with this loop's 28.0-28.6
+  // ms): one 16-byte record per node instead of four arrays, 30.3-30.7 ms (the depth-first arrays
+  // hold more of a path per cache line); 8 cells stepped together, 30.7-30.8 ms; tiles of 256 to
+  // 4096 cells with every tree per tile, 29.6-35.5 ms (this loop 29.2-30.1 ms in those runs).
   std::vector<int> votes(static_cast<size_t>(cells) * kOutputs, 0);
   const int32_t* var = forest.var.data();
   const float* threshold = forest.threshold.data();

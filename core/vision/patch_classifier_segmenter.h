@@ -101,7 +101,10 @@ struct PatchTrainingOptions {
   // ones (0: none). Eq. 10 is decided at those boundaries (the skyline, the walls' feet and
   // edges), and random cells are mostly inside large regions. Renders only: their labels are
   // exact to the pixel, LabelMeFacade's polygons are not (with them too, 50 per photo, the
-  // real photos' sky IoU fell from 0.817 to 0.805).
+  // real photos' sky IoU fell from 0.817 to 0.805). Only wall / ground boundaries (the walls'
+  // feet, where most misses are), 100 per render, measured no better: most likely position at
+  // the true rotation within 1 / 2 / 4 m 74.5 / 81.3 / 85.8 % on the 4 validation sets pooled,
+  // against 73.8 / 81.5 / 86.8 % for the shipped model.
   int extra_boundary_cells_per_render = 0;
   // LabelMeFacade photos also train as the centred crop of this fraction of each side, and its
   // mirror image (0: off; else in [0.3, 0.95]). The 100 real photos are all the model sees of
