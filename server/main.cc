@@ -39,7 +39,7 @@ int Fail(const std::string& message) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  citypose::KeepLargeBuffersInHeap();
+  const bool arena_buffers = citypose::KeepLargeBuffersInHeap();
   ServerOptions options;
   size_t cache_mb = 256;
   std::string facade_model = "auto";
@@ -180,7 +180,8 @@ int main(int argc, char** argv) {
        {"workers", options.workers},
        {"ioThreads", options.io_threads},
        {"queueCapacity", options.queue_capacity},
-       {"apiKeys", !options.api_keys_file.empty()}});
+       {"apiKeys", !options.api_keys_file.empty()},
+       {"arenaBuffers", arena_buffers}});
   if (!port_file.empty()) {
     std::ofstream out(port_file + ".tmp");
     out << server.port() << "\n";

@@ -33,7 +33,9 @@ struct SegmenterProbabilityOptions {
   bool IsValid(std::string* error) const;
 };
 
-// The map at `size` (the photo's) from a segmentation of that photo.
+// The map at `size` (the photo's) from a segmentation of that photo. Every class map and the
+// window map (when present) must be CV_32FC1 of one size, as every Segmenter returns them
+// (SegmentationResult::working_size); anything else is InvalidArgument.
 StatusOr<FacadeProbabilityMap> FacadeProbabilityFromSegmentation(
     const SegmentationResult& segmentation, const cv::Size& size,
     const SegmenterProbabilityOptions& options = {});

@@ -604,24 +604,23 @@ TEST(SegmenterProbabilityTest, CombiningBeforeUpsamplingEqualsUpsamplingEachClas
   EXPECT_LT(cv::norm(p->facade, expected, cv::NORM_INF), 1e-5);
   const cv::Mat window = up(SegClass::kWindow);
   int differ = 0;
-  int ties = 0;
   for (int v = 0; v < facade.rows; ++v) {
     for (int u = 0; u < facade.cols; ++u) {
       const float f = facade.at<float>(v, u);
       const float w = window.at<float>(v, u);
       const bool want = w > options.window_share * f && f > options.min_facade;
-      if ((p->window_mask.at<uint8_t>(v, u) != 0) != want) ++differ;
-      if (std::abs(w - options.window_share * f) < 1e-5f ||
-          std::abs(f - options.min_facade) < 1e-5f) {
-        ++ties;
-      }
+      if ((p->window_mask.at<uint8_t>(v, u) != 0) == want) continue;
+      ++differ;  // only where one side equals the other to float rounding
+      EXPECT_TRUE(std::abs(w - options.window_share * f) < 1e-5f ||
+                  std::abs(f - options.min_facade) < 1e-5f)
+          << "pixel (" << u << ", " << v << ")";
     }
   }
-  EXPECT_LE(differ, ties);  // only where the two sides are equal to float rounding
+  EXPECT_LT(differ, 10);
   EXPECT_GT(cv::countNonZero(p->window_mask), 0);
 }
 
-TEST(SegmenterProbabilityTest, MapsOfDifferentSizesAreAnErrorNotAnException) {
+TEST(SegmenterProbabilityTest, MapsOfDifferentSizesAreRejected) {
   SegmentationResult seg;
   seg.working_size = cv::Size(8, 6);
   seg.input_size = cv::Size(32, 24);

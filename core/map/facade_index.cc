@@ -324,34 +324,38 @@ void FacadeIndex::CastColumns(const Eigen::Vector2d& origin, const Eigen::Vector
   const auto lateral = [&](const Eigen::Vector2d& p) {
     return (forward.x() * p.y() - forward.y() * p.x()) / det;
   };
-  // Columns whose slope lies in [lo, hi], widened by one column each side: the span only
-  // selects candidates, IntersectRaySegment decides. The scorer's slopes are evenly spaced
-  // (pixel columns), so an interpolated guess walked to the exact bound replaces the binary
-  // searches (they were a third of the scorer's stages); the walk keeps it exact for any ascending
-  // slopes, and uneven ones fall back to the binary search.
+  // Columns whose slope lies in [lo, hi], widened by one column each side (a façade in front
+  // and wholly beside the view is dropped instead, below): the span only selects candidates,
+  // IntersectRaySegment decides. The scorer's slopes are evenly spaced (pixel columns), so an
+  // interpolated guess walked to the exact bound replaces the binary searches (they were a
+  // third of the scorer's stages); the check keeps it exact for any ascending slopes, and
+  // uneven ones fall back to the binary search.
   const double slope_step = n > 1 ? (slopes[n - 1] - slopes[0]) / static_cast<double>(n - 1) : 0.0;
-  const double inv_step = slope_step > 0.0 ? 1.0 / slope_step : 0.0;
-  // Index of the first slope > x (strict) or >= x, as std::upper_bound / std::lower_bound.
-  const auto bound_index = [&](double x, bool strict) {
-    const auto before = [&](size_t k) { return strict ? slopes[k] <= x : slopes[k] < x; };
-    if (inv_step > 0.0 && std::isfinite(x)) {
-      const double guess = std::clamp((x - slopes[0]) * inv_step, 0.0, static_cast<double>(n));
-      size_t k = static_cast<size_t>(std::ceil(guess));
+  // 0 when the spacing is 0 or so small (subnormal) that its inverse overflows: no guessing.
+  const double inv_step =
+      slope_step > 0.0 && std::isfinite(1.0 / slope_step) ? 1.0 / slope_step : 0.0;
+  // The first index whose slope is not `before(slope, x)`: std::partition_point's answer.
+  const auto bound_index = [&](double x, auto before) {
+    const auto before_k = [&](size_t k) { return before(slopes[k], x); };
+    const double guess = (x - slopes[0]) * inv_step;
+    if (inv_step > 0.0 && std::isfinite(guess)) {
+      size_t k = static_cast<size_t>(std::ceil(std::clamp(guess, 0.0, static_cast<double>(n))));
       constexpr int kMaxWalk = 4;
-      for (int walk = 0; walk < kMaxWalk && k > 0 && !before(k - 1); ++walk) --k;
-      for (int walk = 0; walk < kMaxWalk && k < n && before(k); ++walk) ++k;
-      if ((k == 0 || before(k - 1)) && (k == n || !before(k))) return k;
+      for (int walk = 0; walk < kMaxWalk && k > 0 && !before_k(k - 1); ++walk) --k;
+      for (int walk = 0; walk < kMaxWalk && k < n && before_k(k); ++walk) ++k;
+      if ((k == 0 || before_k(k - 1)) && (k == n || !before_k(k))) return k;
     }
-    return static_cast<size_t>((strict ? std::upper_bound(slopes.begin(), slopes.end(), x)
-                                       : std::lower_bound(slopes.begin(), slopes.end(), x)) -
-                               slopes.begin());
+    return static_cast<size_t>(
+        std::partition_point(slopes.begin(), slopes.end(),
+                             [&](double slope) { return before(slope, x); }) -
+        slopes.begin());
   };
   const auto first_at_least = [&](double lo) {
-    const size_t k = bound_index(lo, false);
+    const size_t k = bound_index(lo, [](double slope, double x) { return slope < x; });
     return k > 0 ? k - 1 : 0;
   };
   const auto last_at_most = [&](double hi) {
-    const size_t k = bound_index(hi, true);
+    const size_t k = bound_index(hi, [](double slope, double x) { return slope <= x; });
     return std::min(k, n - 1);  // == index of the last <= hi, plus one
   };
   const double max_t_any = *std::max_element(t_max.begin(), t_max.end());
@@ -383,7 +387,7 @@ void FacadeIndex::CastColumns(const Eigen::Vector2d& origin, const Eigen::Vector
       const double lo = std::min(sa, sb);
       const double hi = std::max(sa, sb);
       // Wholly beside the view, past the outer columns by more than the rounding: no column
-      // can cross it (a third of the façades the scorer passes, each sorted below otherwise).
+      // can cross it (39 % of the façades the scorer passes, each sorted below otherwise).
       const double slack = 1e-9 * (1.0 + std::abs(lo) + std::abs(hi));
       if (hi < slopes[0] - slack || lo > slopes[n - 1] + slack) continue;
       k0 = first_at_least(lo);

@@ -466,6 +466,57 @@ TEST_P(FacadeIndexExactness, CastColumnsEqualsCastColumn) {
   EXPECT_FALSE(out[0].nearest.has_value());
 }
 
+// Slope sets the column-span guess cannot use (one column, all equal, a spacing whose inverse
+// overflows) must still give CastColumn's answer per column, and never read outside `slopes`.
+TEST_P(FacadeIndexExactness, CastColumnsHandlesDegenerateSlopeSets) {
+  const RandomCity city = MakeRandomCity(16);
+  FacadeIndexOptions options;
+  options.cell_size_m = GetParam();
+  const FacadeIndex index = BuildOrDie(city.facades, options);
+  const std::vector<std::vector<double>> slope_sets = {
+      {0.0}, {0.3}, std::vector<double>(50, 0.1), {0.0, 1e-310}, {-1e-310, 0.0, 1e-310}};
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<double> coord(-150.0, 150.0);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  int hits = 0;
+  for (int camera = 0; camera < 40; ++camera) {
+    const Vector2d origin(coord(rng), coord(rng));
+    const double yaw = 2.0 * std::numbers::pi * unit(rng);
+    const Vector2d forward(std::cos(yaw), std::sin(yaw));
+    const Vector2d right(std::sin(yaw), -std::cos(yaw));
+    for (const std::vector<double>& slopes : slope_sets) {
+      std::vector<ColumnCast> got;
+      index.CastColumns(origin, forward, right, slopes, 1.6, 300.0, &got);
+      ASSERT_EQ(got.size(), slopes.size());
+      for (size_t k = 0; k < slopes.size(); ++k) {
+        const ColumnCast want = index.CastColumn(origin, forward + slopes[k] * right, 1.6, 300.0);
+        ASSERT_EQ(got[k].nearest.has_value(), want.nearest.has_value()) << camera << " " << k;
+        EXPECT_EQ(got[k].top_tan, want.top_tan);
+        if (!want.nearest) continue;
+        EXPECT_EQ(got[k].nearest->facade, want.nearest->facade);
+        EXPECT_EQ(got[k].nearest->t, want.nearest->t);
+        ++hits;
+      }
+    }
+  }
+  EXPECT_GT(hits, 100);
+  // A façade corner exactly on the first column's ray, with that overflowing spacing: the
+  // guess would be 0 * inf.
+  const Facade& f = city.facades[3];
+  const Vector2d origin = f.a - Vector2d(10.0, 0.5);
+  const Vector2d forward = f.a - origin;
+  const Vector2d right(forward.y(), -forward.x());
+  const std::vector<double> slopes = {0.0, 1e-310};
+  std::vector<ColumnCast> got;
+  index.CastColumns(origin, forward, right, slopes, 1.6, 300.0, &got);
+  ASSERT_EQ(got.size(), 2u);
+  for (size_t k = 0; k < 2; ++k) {
+    const ColumnCast want = index.CastColumn(origin, forward + slopes[k] * right, 1.6, 300.0);
+    ASSERT_EQ(got[k].nearest.has_value(), want.nearest.has_value());
+    EXPECT_EQ(got[k].top_tan, want.top_tan);
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(CellSizes, FacadeIndexExactness,
                          ::testing::Values(0.0 /* automatic */, 1.0, 4.0, 13.7, 64.0));
 
