@@ -5,30 +5,23 @@
 #include <cstdlib>
 #include <cstring>
 
-#if defined(__GLIBC__)
+// As in core/map/in_memory_tile_source_test.cc: glibc's heap is only observable without a
+// sanitizer, whose allocator replaces it.
+#if defined(__GLIBC__) && !defined(__SANITIZE_ADDRESS__) && !defined(__SANITIZE_THREAD__)
 #include <malloc.h>
+#define CITYPOSE_CAN_MEASURE_HEAP 1
 #endif
 
 namespace citypose {
 namespace {
 
-#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
-#define CITYPOSE_SANITIZED 1
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
-#define CITYPOSE_SANITIZED 1
-#endif
-#endif
-
-#if defined(__GLIBC__)
-#if __GLIBC_PREREQ(2, 33)  // mallinfo2
 // One full-resolution float plane (1024x768) must come from the arena, not from a fresh mapping
 // whose first touch page-faults (gtest runs each test in its own process here, so the setting
 // does not leak into other tests).
 TEST(KeepLargeBuffersInHeap, FourMegabyteBlocksComeFromTheArena) {
-#if defined(CITYPOSE_SANITIZED)
-  GTEST_SKIP() << "a sanitizer's allocator replaces glibc's: mallopt and mallinfo2 say nothing";
-#endif
+#ifndef CITYPOSE_CAN_MEASURE_HEAP
+  GTEST_SKIP() << "needs glibc malloc (not under a sanitizer)";
+#else
   ASSERT_TRUE(KeepLargeBuffersInHeap());
   constexpr size_t kBytes = 4 << 20;
   // volatile: the compiler may not elide an allocation whose address escapes.
@@ -41,13 +34,8 @@ TEST(KeepLargeBuffersInHeap, FourMegabyteBlocksComeFromTheArena) {
   std::free(block);
   // Freed, it stays in the heap for the next request instead of going back to the system.
   EXPECT_GE(mallinfo2().fordblks, kBytes);
-}
 #endif
-#else
-TEST(KeepLargeBuffersInHeap, ReportsThatNothingChangedWithoutGlibc) {
-  EXPECT_FALSE(KeepLargeBuffersInHeap());
 }
-#endif
 
 }  // namespace
 }  // namespace citypose

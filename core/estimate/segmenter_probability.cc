@@ -46,9 +46,9 @@ StatusOr<FacadeProbabilityMap> FacadeProbabilityFromSegmentation(
   if (!window.empty()) {
     // window > share * façade, as the sign of one upsampled difference.
     const cv::Mat excess = window - options.window_share * facade;
-    cv::Mat excess_up, facade_up;
+    cv::Mat excess_up;
     cv::resize(excess, excess_up, size, 0, 0, cv::INTER_LINEAR);
-    cv::resize(facade, facade_up, size, 0, 0, cv::INTER_LINEAR);
+    const cv::Mat facade_up = segmentation.ProbabilityAt(SegClass::kFacade, size);
     out.window_mask = (excess_up > 0.0) & (facade_up > options.min_facade);
   }
   return out;
