@@ -105,10 +105,8 @@ int Run(int argc, char** argv) {
   // --segmenter MODEL: p(façade) from the patch segmenter instead of the label image.
   std::shared_ptr<const Segmenter> segmenter;
   if (!segmenter_model.empty()) {
-    PatchClassifierOptions seg_options;
-    seg_options.model_path = segmenter_model;
     StatusOr<std::unique_ptr<PatchClassifierSegmenter>> created =
-        PatchClassifierSegmenter::Create(seg_options);
+        PatchClassifierSegmenter::Create(PatchClassifierOptionsForTranslation(segmenter_model));
     if (!created.ok()) {
       std::fprintf(stderr, "%s\n", created.status().ToString().c_str());
       return 1;

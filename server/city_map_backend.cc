@@ -37,10 +37,9 @@ StatusOr<std::unique_ptr<CityMapBackend>> CityMapBackend::FromSource(
     const CityMapBackendOptions& given) {
   CityMapBackendOptions options = given;
   if (!options.facade_model.empty()) {
-    PatchClassifierOptions classifier;
-    classifier.model_path = options.facade_model;
     StatusOr<std::unique_ptr<PatchClassifierSegmenter>> segmenter =
-        PatchClassifierSegmenter::Create(classifier);
+        PatchClassifierSegmenter::Create(
+            PatchClassifierOptionsForTranslation(options.facade_model));
     if (!segmenter.ok()) return segmenter.status();
     // One segmenter (thread-safe, immutable after Create) serves every worker.
     UseSegmenter(std::shared_ptr<const Segmenter>(std::move(segmenter).value()),

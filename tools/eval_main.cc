@@ -412,12 +412,11 @@ int Run(int argc, char** argv) {
 
   LocalizerOptions localizer;
   if (opt.facade == "patch") {
-    PatchClassifierOptions seg_options;
-    seg_options.model_path = opt.segmenter_model.empty() ? std::string(CITYPOSE_SOURCE_DIR) + "/" +
-                                                               kDefaultPatchModelRelativePath
-                                                         : opt.segmenter_model;
     StatusOr<std::unique_ptr<PatchClassifierSegmenter>> segmenter =
-        PatchClassifierSegmenter::Create(seg_options);
+        PatchClassifierSegmenter::Create(PatchClassifierOptionsForTranslation(
+            opt.segmenter_model.empty()
+                ? std::string(CITYPOSE_SOURCE_DIR) + "/" + kDefaultPatchModelRelativePath
+                : opt.segmenter_model));
     if (!segmenter.ok()) {
       std::cerr << "citypose-eval: " << segmenter.status().ToString() << "\n";
       return 1;

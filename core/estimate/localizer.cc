@@ -9,6 +9,7 @@
 #include <utility>
 
 #include "core/estimate/facade_ray_cast.h"
+#include "core/geo/rotation.h"
 #include "core/map/city_map.h"
 
 namespace citypose {
@@ -86,6 +87,10 @@ bool LocalizerOptions::IsValid(std::string* error) const {
     if (error != nullptr) {
       *error = "default_horizontal_accuracy_m and min_horizontal_accuracy_m must be in (0, 1000]";
     }
+    return false;
+  }
+  if (!(alternative_heading_min_score_share >= 0.0)) {
+    if (error != nullptr) *error = "alternative_heading_min_score_share must be >= 0";
     return false;
   }
   if (max_image_long_side < 0 || (max_image_long_side > 0 && max_image_long_side < 64)) {
@@ -253,9 +258,24 @@ StatusOr<LocalizeResult> Localize(const LocalizeQuery& query, const CityMap& map
   const auto budget = [&clock](const char* stage) { return clock.CheckBudget(stage); };
   TranslationOptions translation_options = options.translation;
   translation_options.sensor_accuracy_m = sensor_accuracy_m;
+  // The yaw stage's runners-up as headings relative to the rotation it returned
+  // (LocalizerOptions::alternative_heading_min_score_share); EstimateTranslation drops those
+  // inside the refinement's own yaw range.
+  std::vector<double> alternative_headings;
+  if (orientation->yaw.found && options.alternative_heading_min_score_share <= 1.0) {
+    double top = 0.0;
+    for (const YawPeak& peak : orientation->yaw.peaks) top = std::max(top, peak.score);
+    const double heading = HeadingPitchRollFromWorldFromCam(result.world_from_cam).heading_deg;
+    for (const YawPeak& peak : orientation->yaw.peaks) {
+      if (peak.score < options.alternative_heading_min_score_share * top) continue;
+      const Eigen::Matrix3d r = RotationZ(peak.correction_rad) * orientation->yaw.world_from_cam_v;
+      alternative_headings.push_back(DegToRad(
+          std::remainder(HeadingPitchRollFromWorldFromCam(r).heading_deg - heading, 360.0)));
+    }
+  }
   StatusOr<TranslationEstimate> translation = EstimateTranslation(
       image, *probability, camera, result.world_from_cam, query.sensor.height_above_ground_m,
-      Eigen::Vector2d::Zero(), *local, translation_options, budget);
+      Eigen::Vector2d::Zero(), *local, translation_options, budget, alternative_headings);
   if (!translation.ok()) return translation.status();
   for (const auto& [stage, ms] : translation->timings_ms) result.timings_ms.emplace_back(stage, ms);
   clock.Restart();

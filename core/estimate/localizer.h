@@ -40,6 +40,20 @@ struct LocalizerOptions {
   // (300) 1.3 -> 0.7 %, for about 2.5 ms more in the yaw stage; 8 m or 6 points were no better.
   double orientation_viewpoint_radius_m = 6.0;
   int orientation_viewpoints = 3;
+  // The yaw stage's other hypotheses (YawEstimate::peaks) whose consensus score is at least
+  // this share of the best peak's are searched by the translation stage too, beside the
+  // orientation's answer; eq. 10 picks the heading with the position (0: every peak; above 1:
+  // off). Why: where the map offers façades at several angles (Heidelberg's old town), the
+  // line consensus sometimes settles on the wrong set, 5-27 degrees off, and the prior on
+  // the compass cannot tell; the photo's façade layout can (16 of the 400 validation
+  // renders were more than 5 degrees off, 15 of them Heidelberg; 9 of those are then within
+  // 1 m, and 1 answer within 5 degrees was turned past it). The headings differ only about the
+  // vertical, so they share the upright view and are scored on the same columns. Measured
+  // (citypose-eval-translation, Localize() within 1 / 2 / 4 m, the 4 validation sets pooled,
+  // confidence not refitted): none 64.5 / 71.8 / 77.5 %, 0.5 66.0 / 73.3 / 78.3 %, every peak
+  // (0) 65.8 / 73.3 / 78.3 % for twice the scoring time (Heidelberg median 45 against 21 ms);
+  // the sensor's own heading as one more was no better (65.8 / 72.5 / 77.5 %).
+  double alternative_heading_min_score_share = 0.5;
   // The heading prior of the yaw stage (YawOptions::heading_prior_sigma_deg): the request's
   // headingAccuracyDeg, not below min_heading_accuracy_deg (phones report optimistic figures),
   // or default_heading_accuracy_deg when the request has none (0: no prior then).

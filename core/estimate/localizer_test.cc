@@ -7,6 +7,7 @@
 #include <limits>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
+#include <string>
 
 #include "core/estimate/orientation.h"
 #include "core/geo/rotation.h"
@@ -244,6 +245,19 @@ TEST(LocalizerTest, LargePhotosAreResampledWithTheirIntrinsics) {
   LocalizerOptions bad;
   bad.max_image_long_side = 10;
   EXPECT_EQ(Localize(query, TestMap(), bad).status().code(), StatusCode::kInvalidArgument);
+}
+
+TEST(LocalizerOptionsTest, AlternativeHeadingShareMustBeANonNegativeNumber) {
+  LocalizerOptions options;
+  std::string error;
+  EXPECT_TRUE(options.IsValid(&error)) << error;
+  options.alternative_heading_min_score_share = 2.0;  // above 1: off, still valid
+  EXPECT_TRUE(options.IsValid(&error)) << error;
+  for (double bad : {-0.1, std::nan("")}) {
+    options.alternative_heading_min_score_share = bad;
+    EXPECT_FALSE(options.IsValid(&error));
+    EXPECT_NE(error.find("alternative_heading_min_score_share"), std::string::npos) << error;
+  }
 }
 
 }  // namespace

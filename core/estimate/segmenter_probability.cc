@@ -65,27 +65,37 @@ FacadeProbabilityProvider MakeSegmenterProbabilityProvider(
   };
 }
 
+PatchClassifierOptions PatchClassifierOptionsForTranslation(const std::string& model_path) {
+  PatchClassifierOptions options;
+  options.model_path = model_path;
+  options.edge_refinement_factor = 4;
+  return options;
+}
+
 TranslationConfidenceCalibration PatchClassifierConfidenceCalibration() {
   TranslationConfidenceCalibration c;
-  // citypose-fit-confidence on 350 renders of maps no evaluation uses (models/README.md). At
-  // 0.6 there: 286 localized, 65 / 79 / 85 % of the answers within 1 / 2 / 4 m, 0.9 % worse
-  // than the sensor by any amount. The gate is the lowest with at most 1 % of the answers worse
-  // than the sensor by more than 1 m, on 400 validation scenes (Lower East Side and Heidelberg, 200
-  // each, pooled): at 0.6, 62 / 72 / 77 % within 1 / 2 / 4 m, 1.0 % worse by more than 1 m
-  // (1.5 % by any amount); at 0.5, 63 / 74 / 79 % and 1.8 %.
-  c.weights = {-0.414, 1.156, 0.027, -0.731, -1.126, -0.303, 0.362};
-  c.min_confidence = 0.6;
+  // citypose-fit-confidence on 350 renders of maps no evaluation uses (models/README.md), with
+  // the maps served at 4x (PatchClassifierOptionsForTranslation) and the yaw stage's
+  // alternative headings searched. At 0.5 there: 306 localized, 70.9 / 83.4 / 88.6 % of the
+  // answers within 1 / 2 / 4 m, 1.1 % worse than the sensor. The gate is the lowest with at
+  // most 1 % of the answers worse than the sensor by more than 1 m, on 400 validation scenes
+  // (Lower East Side and Heidelberg, 200 each, pooled): at 0.5, 67.0 / 76.0 / 81.2 % within
+  // 1 / 2 / 4 m, 1.0 % worse by more than 1 m (2.2 % by any amount); at 0.6, 64.5 / 72.5 /
+  // 78.0 % and 0.5 %. The fit before (2x maps, one heading) gave 62.2 / 71.5 / 77.0 % at its
+  // gate of 0.6 on the same scenes.
+  c.weights = {-1.716, 1.153, 0.109, -0.127, -1.051, 0.039, 0.438};
+  c.min_confidence = 0.5;
   return c;
 }
 
 PositionUncertaintyCalibration PatchClassifierUncertaintyCalibration() {
-  // citypose-fit-confidence on the same 350 renders: of the 286 most likely positions within
-  // 2 m, 67.1 / 87.1 / 94.4 % inside their 1 / 2 / 3-sigma ellipses (a Gaussian: 39.3 / 86.5
+  // citypose-fit-confidence on the same 350 renders: of the 296 most likely positions within
+  // 2 m, 62.8 / 86.5 / 94.6 % inside their 1 / 2 / 3-sigma ellipses (a Gaussian: 39.3 / 86.5
   // / 98.9 %; the errors have heavier tails than a Gaussian). The temperature says eq. 10's
   // curvature overstates the information by three and a half decades.
   PositionUncertaintyCalibration c;
-  c.temperature = 4217.0;
-  c.floor_m = 0.25;
+  c.temperature = 2738.0;
+  c.floor_m = 0.30;
   return c;
 }
 

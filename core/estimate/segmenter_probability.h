@@ -16,6 +16,7 @@
 #include "core/estimate/localizer.h"
 #include "core/estimate/position_uncertainty.h"
 #include "core/estimate/translation.h"
+#include "core/vision/patch_classifier_segmenter.h"
 #include "core/vision/segmenter.h"
 
 namespace citypose {
@@ -44,6 +45,17 @@ StatusOr<FacadeProbabilityMap> FacadeProbabilityFromSegmentation(
 // contract), so one provider serves every worker.
 FacadeProbabilityProvider MakeSegmenterProbabilityProvider(
     std::shared_ptr<const Segmenter> segmenter, const SegmenterProbabilityOptions& options = {});
+
+// The patch classifier's options as the translation stage runs it: its probability maps served
+// at 4x the grid (edge_refinement_factor) rather than its default 2x, sharper where eq. 10 is
+// decided (the skyline, the walls' edges and feet). Measured with citypose-eval-translation at
+// the true rotation, the 4 validation sets of 100 renders pooled: most likely position within
+// 1 / 2 / 4 m 76.5 / 82.8 / 86.8 % against 73.8 / 81.5 / 86.8 % (6x and 8x: 77.5 / 83.3 / 87.5
+// and 78.3 / 83.5 / 87.3 %, for 16 and 40 ms a photo; a guided-filter radius of half or twice
+// the factor and eps 0.003 or 0.03 were no better). It costs Segment() about 5 ms a 1024x768
+// photo, and LabelMeFacade's IoUs are the same either way (façade 0.790 / sky 0.811 against
+// 0.791 / 0.814), so a plain segmentation (citypose-segment) keeps the default.
+PatchClassifierOptions PatchClassifierOptionsForTranslation(const std::string& model_path);
 
 // The translation confidence calibration of the shipped patch classifier
 // (models/patch_segmenter.yml.gz), fitted with `citypose-fit-confidence` on

@@ -26,7 +26,8 @@ struct Scored {
   Eigen::Vector2d position;
   double heading;
   double score;
-  double pitch = 0.0;  // residual tilt of the upright view (radians), see PoseScorer::Score
+  double base_heading = 0.0;  // the heading hypothesis the search started from
+  double pitch = 0.0;         // residual tilt of the upright view (radians), see PoseScorer::Score
   double roll = 0.0;
 };
 
@@ -45,7 +46,7 @@ std::vector<Scored> BestDistinct(std::vector<Scored> all, int count, double dist
     if (static_cast<int>(out.size()) >= count) break;
     bool near = false;
     for (const Scored& o : out) {
-      if ((o.position - s.position).squaredNorm() < d2) {
+      if (o.base_heading == s.base_heading && (o.position - s.position).squaredNorm() < d2) {
         near = true;
         break;
       }
@@ -138,7 +139,7 @@ StatusOr<TranslationEstimate> EstimateTranslation(
     const cv::Mat& photo, const FacadeProbabilityMap& probability, const PinholeCamera& camera,
     const Eigen::Matrix3d& world_from_cam, double camera_height_m,
     const Eigen::Vector2d& sensor_position, const LocalMap& map, const TranslationOptions& options,
-    const BudgetCheck& check_budget) {
+    const BudgetCheck& check_budget, std::span<const double> alternative_heading_offsets_rad) {
   std::string error;
   if (!options.IsValid(&error)) return InvalidArgumentError("translation options: " + error);
   const cv::Size size(camera.width, camera.height);
@@ -207,54 +208,72 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   if (Status s = budget("translation hypotheses"); !s.ok()) return s;
   start = Clock::now();
   const double heading = view->heading_rad;
+  // The heading hypotheses: the input's, then the alternatives farther than the refinement's
+  // yaw range from every one before them.
+  const double max_yaw = DegToRad(options.max_yaw_change_deg);
+  std::vector<double> headings = {heading};
+  for (double offset : alternative_heading_offsets_rad) {
+    if (!std::isfinite(offset)) continue;
+    const double h = heading + std::remainder(offset, 2.0 * std::numbers::pi);
+    bool distinct = true;
+    for (double other : headings) distinct = distinct && std::abs(h - other) > 2.0 * max_yaw;
+    if (distinct) headings.push_back(h);
+  }
+  est.counters["headingHypotheses"] = static_cast<double>(headings.size());
   std::vector<Eigen::Vector2d> starts = {sensor_position};
   for (int k = 0; k < options.num_circle_starts; ++k) {
     const double a = 2.0 * std::numbers::pi * k / options.num_circle_starts;
     starts.push_back(sensor_position +
                      options.start_circle_radius_m * Eigen::Vector2d(std::cos(a), std::sin(a)));
   }
-  std::vector<TranslationHypothesis> hypotheses;
+  std::vector<std::vector<TranslationHypothesis>> hypotheses_by_heading(headings.size());
   HypothesisStats stats;
-  if (evidence->columns.size() >= 2) {
-    for (size_t k = 0; k < starts.size(); ++k) {
-      // A start inside a building sees only its walls from inside: skip it.
-      if (map.index.BuildingContaining(starts[k]).has_value()) continue;
-      GenerateTranslationHypotheses(map, starts[k], sensor_position, heading, view->camera,
-                                    evidence->columns, options.hypotheses, static_cast<int>(k),
-                                    &hypotheses, &stats);
+  double total_hypotheses = 0.0;
+  for (size_t hi = 0; hi < headings.size(); ++hi) {
+    std::vector<TranslationHypothesis>& hypotheses = hypotheses_by_heading[hi];
+    if (evidence->columns.size() >= 2) {
+      for (size_t k = 0; k < starts.size(); ++k) {
+        // A start inside a building sees only its walls from inside: skip it.
+        if (map.index.BuildingContaining(starts[k]).has_value()) continue;
+        GenerateTranslationHypotheses(map, starts[k], sensor_position, headings[hi], view->camera,
+                                      evidence->columns, options.hypotheses, static_cast<int>(k),
+                                      &hypotheses, &stats);
+      }
+    }
+    // The same (columns, corners) from several starts is one hypothesis.
+    std::sort(hypotheses.begin(), hypotheses.end(),
+              [](const TranslationHypothesis& a, const TranslationHypothesis& b) {
+                return std::tie(a.column1, a.column2, a.corner1, a.corner2) <
+                       std::tie(b.column1, b.column2, b.corner1, b.corner2);
+              });
+    hypotheses.erase(
+        std::unique(hypotheses.begin(), hypotheses.end(),
+                    [](const TranslationHypothesis& a, const TranslationHypothesis& b) {
+                      return a.column1 == b.column1 && a.column2 == b.column2 &&
+                             a.corner1 == b.corner1 && a.corner2 == b.corner2;
+                    }),
+        hypotheses.end());
+    total_hypotheses += static_cast<double>(hypotheses.size());
+    if (static_cast<int>(hypotheses.size()) > options.max_screened) {
+      // Keep the hypotheses whose columns are the strongest edges.
+      std::vector<double> strength_of(camera.width, 0.0);
+      for (size_t i = 0; i < evidence->columns.size(); ++i) {
+        strength_of[evidence->columns[i]] = evidence->strengths[i];
+      }
+      std::stable_sort(hypotheses.begin(), hypotheses.end(),
+                       [&](const TranslationHypothesis& a, const TranslationHypothesis& b) {
+                         return strength_of[a.column1] + strength_of[a.column2] >
+                                strength_of[b.column1] + strength_of[b.column2];
+                       });
+      hypotheses.resize(options.max_screened);
     }
   }
-  // The same (columns, corners) from several starts is one hypothesis.
-  std::sort(hypotheses.begin(), hypotheses.end(),
-            [](const TranslationHypothesis& a, const TranslationHypothesis& b) {
-              return std::tie(a.column1, a.column2, a.corner1, a.corner2) <
-                     std::tie(b.column1, b.column2, b.corner1, b.corner2);
-            });
-  hypotheses.erase(std::unique(hypotheses.begin(), hypotheses.end(),
-                               [](const TranslationHypothesis& a, const TranslationHypothesis& b) {
-                                 return a.column1 == b.column1 && a.column2 == b.column2 &&
-                                        a.corner1 == b.corner1 && a.corner2 == b.corner2;
-                               }),
-                   hypotheses.end());
   est.counters["cornerCandidates"] = stats.corners;
   est.counters["pairsSolved"] = stats.solved;
   est.counters["rejectedOutsideRadius"] = stats.outside_radius;
   est.counters["rejectedInsideBuilding"] = stats.inside_building;
   est.counters["rejectedOccluded"] = stats.occluded;
-  est.counters["translationHypotheses"] = static_cast<double>(hypotheses.size());
-  if (static_cast<int>(hypotheses.size()) > options.max_screened) {
-    // Keep the hypotheses whose columns are the strongest edges.
-    std::vector<double> strength_of(camera.width, 0.0);
-    for (size_t i = 0; i < evidence->columns.size(); ++i) {
-      strength_of[evidence->columns[i]] = evidence->strengths[i];
-    }
-    std::stable_sort(hypotheses.begin(), hypotheses.end(),
-                     [&](const TranslationHypothesis& a, const TranslationHypothesis& b) {
-                       return strength_of[a.column1] + strength_of[a.column2] >
-                              strength_of[b.column1] + strength_of[b.column2];
-                     });
-    hypotheses.resize(options.max_screened);
-  }
+  est.counters["translationHypotheses"] = total_hypotheses;
   est.timings_ms.emplace_back("hypotheses", MsSince(start));
 
   // 4. Screening on coarse columns; the starts compete too (a photo the corners do not explain
@@ -268,7 +287,11 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   const double half_fov =
       std::atan(std::max(view->camera.cx + 0.5, camera.width - 0.5 - view->camera.cx) /
                 view->camera.fx) +
-      DegToRad(options.max_yaw_change_deg + 1.0);
+      DegToRad(options.max_yaw_change_deg + 1.0) + [&] {
+        double widest = 0.0;
+        for (double h : headings) widest = std::max(widest, std::abs(h - heading));
+        return widest;
+      }();
   FacadeIndex wedge_index;
   // Screening casts only against the façades within screening_distance_m: CastColumns' cost
   // is linear (plus a sort) in the façades it is given, whatever the column count, and the
@@ -316,67 +339,71 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   const FacadeIndex& scored_index = half_fov < 1.5 ? wedge_index : map.index;
   const FacadeIndex& coarse_index = half_fov < 1.5 ? screening_index : map.index;
   std::vector<Scored> screened;
-  screened.reserve(hypotheses.size() + starts.size() + std::max(options.grid_keep, 0));
-  for (const Eigen::Vector2d& p : starts) {
-    if (map.index.BuildingContaining(p).has_value()) continue;
-    screened.push_back(
-        {p, heading, scorer->Score(coarse_index, p, heading, options.coarse_stride)});
-  }
   // Where a start may be placed: in the search disc, outside the buildings.
   const auto in_search_area = [&](const Eigen::Vector2d& p) {
     return (p - sensor_position).norm() <= options.hypotheses.search_radius_m &&
            !map.index.BuildingContaining(p).has_value();
   };
-  // The grid starts: every grid_spacing_m over the search disc, outside the buildings and off
-  // the walls, pre-screened on the sparse columns, the grid_keep most likely screened like the
-  // hypotheses.
-  if (options.grid_spacing_m > 0.0) {
-    const double r = options.hypotheses.search_radius_m;
-    const int n = static_cast<int>(std::floor(r / options.grid_spacing_m));
-    std::vector<std::pair<double, Eigen::Vector2d>> grid;
-    for (int i = -n; i <= n; ++i) {
-      for (int j = -n; j <= n; ++j) {
-        const Eigen::Vector2d p = sensor_position + options.grid_spacing_m * Eigen::Vector2d(i, j);
-        if (!in_search_area(p) || NearAWall(map, p, options.hypotheses.min_wall_clearance_m)) {
-          continue;
+  // Every heading's starts are screened; its grid points and eq. 9 hypotheses are pooled over
+  // the headings and, where many, pre-screened on a sparser column subset first (a hypothesis
+  // that explains the photo badly on every 16th column does so on every 4th too, and the
+  // scoring stage's cost is linear in hypotheses x columns), so more headings cost more
+  // pre-screening but not more screening.
+  struct Candidate {
+    Eigen::Vector2d position;
+    double heading;
+  };
+  std::vector<std::pair<double, Candidate>> grid, pooled;
+  size_t pooled_hypotheses = 0;
+  for (const auto& h : hypotheses_by_heading) pooled_hypotheses += h.size();
+  const bool prescreen = static_cast<int>(pooled_hypotheses) > options.prescreen_keep;
+  for (size_t hi = 0; hi < headings.size(); ++hi) {
+    const double h0 = headings[hi];
+    for (const Eigen::Vector2d& p : starts) {
+      if (map.index.BuildingContaining(p).has_value()) continue;
+      screened.push_back({p, h0, scorer->Score(coarse_index, p, h0, options.coarse_stride), h0});
+    }
+    // The grid starts: every grid_spacing_m over the search disc, outside the buildings and off
+    // the walls, pre-screened on the sparse columns, the grid_keep most likely screened like the
+    // hypotheses.
+    if (options.grid_spacing_m > 0.0) {
+      const double r = options.hypotheses.search_radius_m;
+      const int n = static_cast<int>(std::floor(r / options.grid_spacing_m));
+      for (int i = -n; i <= n; ++i) {
+        for (int j = -n; j <= n; ++j) {
+          const Eigen::Vector2d p =
+              sensor_position + options.grid_spacing_m * Eigen::Vector2d(i, j);
+          if (!in_search_area(p) || NearAWall(map, p, options.hypotheses.min_wall_clearance_m)) {
+            continue;
+          }
+          grid.push_back(
+              {scorer->Score(coarse_index, p, h0, options.prescreen_stride), Candidate{p, h0}});
         }
-        grid.emplace_back(scorer->Score(coarse_index, p, heading, options.prescreen_stride), p);
       }
     }
-    est.counters["gridStarts"] = static_cast<double>(grid.size());
-    if (static_cast<int>(grid.size()) > options.grid_keep) {
-      std::nth_element(grid.begin(), grid.begin() + options.grid_keep, grid.end(),
-                       [](const auto& a, const auto& b) { return a.first > b.first; });
-      grid.resize(options.grid_keep);
-    }
-    for (const auto& [unused, p] : grid) {
-      screened.push_back(
-          {p, heading, scorer->Score(coarse_index, p, heading, options.coarse_stride)});
+    for (const TranslationHypothesis& hyp : hypotheses_by_heading[hi]) {
+      pooled.push_back(
+          {prescreen ? scorer->Score(coarse_index, hyp.position, h0, options.prescreen_stride)
+                     : 0.0,
+           Candidate{hyp.position, h0}});
     }
   }
-  // Large sets are pre-screened on a sparser column subset first: a hypothesis that explains the
-  // photo badly on every 16th column does so on every 4th too, and the scoring stage's cost is
-  // linear in hypotheses x columns.
-  std::vector<std::pair<double, size_t>> order;
-  if (static_cast<int>(hypotheses.size()) > options.prescreen_keep) {
-    for (size_t i = 0; i < hypotheses.size(); ++i) {
-      order.emplace_back(
-          scorer->Score(coarse_index, hypotheses[i].position, heading, options.prescreen_stride),
-          i);
-    }
-    std::nth_element(order.begin(), order.begin() + options.prescreen_keep, order.end(),
+  const auto keep_best = [](std::vector<std::pair<double, Candidate>>* v, int keep) {
+    if (static_cast<int>(v->size()) <= keep) return;
+    std::nth_element(v->begin(), v->begin() + keep, v->end(),
                      [](const auto& a, const auto& b) { return a.first > b.first; });
-    order.resize(options.prescreen_keep);
-    std::sort(order.begin(), order.end(),
-              [](const auto& a, const auto& b) { return a.second < b.second; });
-  } else {
-    for (size_t i = 0; i < hypotheses.size(); ++i) order.emplace_back(0.0, i);
-  }
-  est.counters["prescreenedOut"] = static_cast<double>(hypotheses.size() - order.size());
-  for (const auto& [unused, i] : order) {
-    const TranslationHypothesis& h = hypotheses[i];
-    screened.push_back({h.position, heading,
-                        scorer->Score(coarse_index, h.position, heading, options.coarse_stride)});
+    v->resize(keep);
+  };
+  if (options.grid_spacing_m > 0.0) est.counters["gridStarts"] = static_cast<double>(grid.size());
+  keep_best(&grid, options.grid_keep * static_cast<int>(headings.size()));
+  if (prescreen) keep_best(&pooled, options.prescreen_keep);
+  est.counters["prescreenedOut"] = static_cast<double>(pooled_hypotheses - pooled.size());
+  for (const auto* list : {&grid, &pooled}) {
+    for (const auto& [unused, c] : *list) {
+      screened.push_back({c.position, c.heading,
+                          scorer->Score(coarse_index, c.position, c.heading, options.coarse_stride),
+                          c.heading});
+    }
   }
   std::vector<Scored> best = BestDistinct(screened, options.num_rescored, options.distinct_m);
   for (Scored& s : best) s.score = scorer->Score(scored_index, s.position, s.heading);
@@ -392,7 +419,6 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   // 5. Pattern search on (x, y, yaw) from the best few.
   if (Status s = budget("refinement"); !s.ok()) return s;
   start = Clock::now();
-  const double max_yaw = DegToRad(options.max_yaw_change_deg);
   int evaluations = 0;
   const double max_tilt = DegToRad(options.max_tilt_change_deg);
   const double fy = view->camera.fy;
@@ -433,7 +459,7 @@ StatusOr<TranslationEstimate> EstimateTranslation(
         c.heading += m[2];
         c.pitch += m[3];
         c.roll += m[4];
-        if (std::abs(c.heading - heading) > max_yaw) continue;
+        if (std::abs(c.heading - c.base_heading) > max_yaw) continue;
         if (std::abs(c.pitch) > max_tilt || std::abs(c.roll) > max_tilt) continue;
         if ((c.position - sensor_position).norm() > options.hypotheses.search_radius_m) continue;
         if (m[0] != 0.0 || m[1] != 0.0) {
@@ -536,7 +562,8 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   double runner_up = -std::numeric_limits<double>::infinity();
   const double sep2 = options.runner_up_separation_m * options.runner_up_separation_m;
   for (const Scored& s : best) {
-    if ((s.position - winner.position).squaredNorm() > sep2)
+    if ((s.position - winner.position).squaredNorm() > sep2 ||
+        s.base_heading != winner.base_heading)
       runner_up = std::max(runner_up, s.score);
   }
   est.runner_up_log_likelihood = std::isfinite(runner_up) ? runner_up : est.sensor_log_likelihood;
@@ -579,7 +606,8 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   features.edge_agreement = est.edge_agreement;
   features.offset_from_sensor_m = (est.position - sensor_position).norm();
   features.sensor_accuracy_m = options.sensor_accuracy_m;
-  features.yaw_correction_deg = RadToDeg(est.yaw_correction_rad);
+  // What the refinement turned, from the heading hypothesis it started at.
+  features.yaw_correction_deg = RadToDeg(winner.heading - winner.base_heading);
   features.gain_over_sensor_per_column =
       (est.log_likelihood - est.sensor_log_likelihood) / camera.width;
   est.counters["offsetFromSensorM"] = features.offset_from_sensor_m;

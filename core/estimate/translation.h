@@ -26,6 +26,7 @@
 #include <functional>
 #include <map>
 #include <opencv2/core/mat.hpp>
+#include <span>
 #include <string>
 #include <utility>
 #include <vector>
@@ -184,11 +185,17 @@ using BudgetCheck = std::function<Status(const char* next_stage)>;
 // `world_from_cam` the estimated rotation; the camera is camera_height_m above the ground at
 // `sensor_position` (ENU of `map`). Errors: InvalidArgument (options, sizes), the budget
 // check's status. A photo without usable evidence is not an error: localized = false, message.
+// `alternative_heading_offsets_rad`: other headings to search besides world_from_cam's (added to
+// its heading, clockwise from north; LocalizerOptions::alternative_heading_min_score_share says
+// where they come from). Each is searched like the input's, with hypotheses and grid starts of
+// its own, and those within twice max_yaw_change_deg of one before it are dropped; the winner's
+// yaw correction may then be any of them plus the refinement's.
 StatusOr<TranslationEstimate> EstimateTranslation(
     const cv::Mat& photo, const FacadeProbabilityMap& probability, const PinholeCamera& camera,
     const Eigen::Matrix3d& world_from_cam, double camera_height_m,
     const Eigen::Vector2d& sensor_position, const LocalMap& map, const TranslationOptions& options,
-    const BudgetCheck& check_budget = nullptr);
+    const BudgetCheck& check_budget = nullptr,
+    std::span<const double> alternative_heading_offsets_rad = {});
 
 // The map and window mask from a DESIGN.md §4 label image (tests and evaluations without a
 // classifier): façade and window pixels get p_facade, sky and ground 1 - p_facade, and the

@@ -14,6 +14,7 @@
 #include <opencv2/imgproc.hpp>
 #include <optional>
 #include <random>
+#include <span>
 #include <string>
 
 #include "core/estimate/column_evidence.h"
@@ -522,6 +523,54 @@ TEST(TranslationTest, RestartsAroundTheWinnerOnlyImproveTheLikelihood) {
               clear_escapes);
   EXPECT_GE(improved_scenes, 1);
   EXPECT_GE(clear_escapes, 1);
+}
+
+// A heading 15 degrees off is outside the refinement's yaw range: only an alternative heading
+// hypothesis at the true one lets the stage find the pose (and turn the rotation back). A decoy
+// alternative 30 degrees the other way must not win, and alternatives inside the refinement's
+// range of one already searched, or not finite, are dropped.
+TEST(TranslationTest, AlternativeHeadingsRecoverAYawOutsideTheRefinementRange) {
+  constexpr int kScenes = 8;
+  int with_alternatives = 0;
+  int without_alternatives = 0;
+  for (int k = 0; k < kScenes; ++k) {
+    StatusOr<TrueRotationCase> c = MakeTrueRotationCase(100 + k);
+    ASSERT_TRUE(c.ok()) << c.status().ToString();
+    const Eigen::Matrix3d& truth_r = c->s.scene.truth.world_from_cam;
+    const Eigen::Matrix3d wrong_r = RotationZ(DegToRad(15.0)) * truth_r;
+    const double to_truth =
+        DegToRad(std::remainder(HeadingPitchRollFromWorldFromCam(truth_r).heading_deg -
+                                    HeadingPitchRollFromWorldFromCam(wrong_r).heading_deg,
+                                360.0));
+    ASSERT_NEAR(std::abs(RadToDeg(to_truth)), 15.0, 1e-6);
+    const std::vector<double> alternatives = {to_truth, -2.0 * to_truth, to_truth + 0.01,
+                                              std::nan("")};
+    int within_1m[2] = {0, 0};
+    for (const bool use : {false, true}) {
+      StatusOr<TranslationEstimate> est = EstimateTranslation(
+          c->s.scene.render.photo, c->prob, c->s.scene.camera, wrong_r, 1.6,
+          Eigen::Vector2d::Zero(), c->local, TranslationOptions{}, nullptr,
+          use ? std::span<const double>(alternatives) : std::span<const double>());
+      ASSERT_TRUE(est.ok()) << est.status().ToString();
+      EXPECT_EQ(est->counters.at("headingHypotheses"), use ? 3.0 : 1.0);
+      const double error = (est->position - c->truth).norm();
+      within_1m[use] = error < 1.0 ? 1 : 0;
+      const double rotation_error = RotationAngleBetweenDeg(est->world_from_cam, truth_r);
+      if (use && error < 1.0) {
+        EXPECT_LT(rotation_error, 1.0) << "scene " << k;
+        EXPECT_NEAR(est->yaw_correction_rad, to_truth, DegToRad(1.0)) << "scene " << k;
+      }
+      if (!use) {
+        EXPECT_GT(rotation_error, 11.0) << "scene " << k;
+      }
+      std::printf("scene %d, %s alternatives: error %.2f m, rotation %.2f deg\n", k,
+                  use ? "with" : "without", error, rotation_error);
+    }
+    without_alternatives += within_1m[0];
+    with_alternatives += within_1m[1];
+  }
+  EXPECT_GE(with_alternatives, kScenes * 5 / 8);
+  EXPECT_LE(without_alternatives, kScenes / 4);
 }
 
 // The same through Localize(): the estimated rotation (orientation stage), then translation.
