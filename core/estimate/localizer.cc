@@ -157,6 +157,23 @@ Status ValidateLocalizeQuery(const LocalizeQuery& query) {
   return Status::Ok();
 }
 
+std::vector<double> AlternativeHeadingOffsets(const OrientationEstimate& orientation,
+                                              const Eigen::Matrix3d& world_from_cam,
+                                              double min_score_share) {
+  std::vector<double> offsets;
+  if (!orientation.yaw.found || min_score_share > 1.0) return offsets;
+  double top = 0.0;
+  for (const YawPeak& peak : orientation.yaw.peaks) top = std::max(top, peak.score);
+  const double heading = HeadingPitchRollFromWorldFromCam(world_from_cam).heading_deg;
+  for (const YawPeak& peak : orientation.yaw.peaks) {
+    if (peak.score < min_score_share * top) continue;
+    const Eigen::Matrix3d r = RotationZ(peak.correction_rad) * orientation.yaw.world_from_cam_v;
+    offsets.push_back(
+        DegToRad(WrapDeg180(HeadingPitchRollFromWorldFromCam(r).heading_deg - heading)));
+  }
+  return offsets;
+}
+
 StatusOr<LocalizeResult> Localize(const LocalizeQuery& query, const CityMap& map,
                                   const LocalizerOptions& options) {
   std::string error;
@@ -258,21 +275,8 @@ StatusOr<LocalizeResult> Localize(const LocalizeQuery& query, const CityMap& map
   const auto budget = [&clock](const char* stage) { return clock.CheckBudget(stage); };
   TranslationOptions translation_options = options.translation;
   translation_options.sensor_accuracy_m = sensor_accuracy_m;
-  // The yaw stage's runners-up as headings relative to the rotation it returned
-  // (LocalizerOptions::alternative_heading_min_score_share); EstimateTranslation drops those
-  // inside the refinement's own yaw range.
-  std::vector<double> alternative_headings;
-  if (orientation->yaw.found && options.alternative_heading_min_score_share <= 1.0) {
-    double top = 0.0;
-    for (const YawPeak& peak : orientation->yaw.peaks) top = std::max(top, peak.score);
-    const double heading = HeadingPitchRollFromWorldFromCam(result.world_from_cam).heading_deg;
-    for (const YawPeak& peak : orientation->yaw.peaks) {
-      if (peak.score < options.alternative_heading_min_score_share * top) continue;
-      const Eigen::Matrix3d r = RotationZ(peak.correction_rad) * orientation->yaw.world_from_cam_v;
-      alternative_headings.push_back(DegToRad(
-          std::remainder(HeadingPitchRollFromWorldFromCam(r).heading_deg - heading, 360.0)));
-    }
-  }
+  const std::vector<double> alternative_headings = AlternativeHeadingOffsets(
+      *orientation, result.world_from_cam, options.alternative_heading_min_score_share);
   StatusOr<TranslationEstimate> translation = EstimateTranslation(
       image, *probability, camera, result.world_from_cam, query.sensor.height_above_ground_m,
       Eigen::Vector2d::Zero(), *local, translation_options, budget, alternative_headings);

@@ -10,6 +10,7 @@
 // errors.
 
 #include <string>
+#include <vector>
 
 #include "core/base/status.h"
 #include "core/estimate/localize_types.h"
@@ -40,15 +41,18 @@ struct LocalizerOptions {
   // (300) 1.3 -> 0.7 %, for about 2.5 ms more in the yaw stage; 8 m or 6 points were no better.
   double orientation_viewpoint_radius_m = 6.0;
   int orientation_viewpoints = 3;
-  // The yaw stage's other hypotheses (YawEstimate::peaks) whose consensus score is at least
-  // this share of the best peak's are searched by the translation stage too, beside the
-  // orientation's answer; eq. 10 picks the heading with the position (0: every peak; above 1:
-  // off). Why: where the map offers façades at several angles (Heidelberg's old town), the
-  // line consensus sometimes settles on the wrong set, 5-27 degrees off, and the prior on
-  // the compass cannot tell; the photo's façade layout can (16 of the 400 validation
-  // renders were more than 5 degrees off, 15 of them Heidelberg; 9 of those are then within
-  // 1 m, and 1 answer within 5 degrees was turned past it). The headings differ only about the
-  // vertical, so they share the upright view and are scored on the same columns. Measured
+  // The yaw stage's hypotheses (YawEstimate::peaks) whose consensus score is at least this
+  // share of the highest peak's (the raw consensus, before the heading prior) are searched by
+  // the translation stage too, beside the orientation's answer; eq. 10 picks the heading with
+  // the position (0: every peak; above 1: off). The yaw stage's own answer, peaks[0], is among
+  // them: the joint refinement may have turned up to 10 degrees away from it, and only
+  // headings more than twice max_yaw_change_deg from one already searched are added
+  // (AlternativeHeadingOffsets, EstimateTranslation). Why: where the map offers façades at several
+  // angles (Heidelberg's old town), the line consensus sometimes settles on the wrong set, 5-27
+  // degrees off, and the prior on the compass cannot tell; the photo's façade layout can (16 of the
+  // 400 validation renders were more than 5 degrees off, 15 of them Heidelberg; 9 of those are then
+  // within 1 m, and 1 answer within 5 degrees was turned past it). The headings differ only about
+  // the vertical, so they share the upright view and are scored on the same columns. Measured
   // (citypose-eval-translation, Localize() within 1 / 2 / 4 m, the 4 validation sets pooled,
   // confidence not refitted): none 64.5 / 71.8 / 77.5 %, 0.5 66.0 / 73.3 / 78.3 %, every peak
   // (0) 65.8 / 73.3 / 78.3 % for twice the scoring time (Heidelberg median 45 against 21 ms);
@@ -71,6 +75,14 @@ struct LocalizerOptions {
 
   bool IsValid(std::string* error) const;
 };
+
+// The headings LocalizerOptions::alternative_heading_min_score_share selects from the yaw
+// stage's peaks, as offsets (radians, clockwise from north, wrapped to [-pi, pi]) from the
+// heading of `world_from_cam`, the rotation the orientation stage returned. Empty when the yaw
+// stage found nothing or the share is above 1.
+std::vector<double> AlternativeHeadingOffsets(const OrientationEstimate& orientation,
+                                              const Eigen::Matrix3d& world_from_cam,
+                                              double min_score_share);
 
 // Checks a query without running anything: InvalidArgument for an empty or non-8-bit image,
 // intrinsics that are invalid or sized for another image, a sensor rotation that is not a

@@ -8,6 +8,8 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "core/estimate/orientation.h"
 #include "core/geo/rotation.h"
@@ -245,6 +247,34 @@ TEST(LocalizerTest, LargePhotosAreResampledWithTheirIntrinsics) {
   LocalizerOptions bad;
   bad.max_image_long_side = 10;
   EXPECT_EQ(Localize(query, TestMap(), bad).status().code(), StatusCode::kInvalidArgument);
+}
+
+// Offsets are clockwise headings from the returned rotation's: a peak turned counter-clockwise
+// (RotationZ(+phi)) about the vertical is -phi; peaks under the share of the highest score, and
+// everything when the yaw stage found nothing, are left out.
+TEST(LocalizerTest, AlternativeHeadingOffsetsFollowThePeaksAndTheShare) {
+  OrientationEstimate orientation;
+  orientation.yaw.found = true;
+  orientation.yaw.world_from_cam_v = WorldFromCamFromHeadingPitchRoll({350.0, 5.0, -2.0});
+  for (const auto& [correction_deg, score] :
+       std::vector<std::pair<double, double>>{{4.0, 10.0}, {-20.0, 6.0}, {30.0, 4.0}}) {
+    YawPeak peak;
+    peak.correction_rad = DegToRad(correction_deg);
+    peak.score = score;
+    orientation.yaw.peaks.push_back(peak);
+  }
+  // The returned rotation: the first peak, as if the joint refinement had kept it.
+  const Eigen::Matrix3d returned = RotationZ(DegToRad(4.0)) * orientation.yaw.world_from_cam_v;
+  std::vector<double> offsets = AlternativeHeadingOffsets(orientation, returned, 0.5);
+  ASSERT_EQ(offsets.size(), 2u);
+  EXPECT_NEAR(RadToDeg(offsets[0]), 0.0, 1e-9);
+  EXPECT_NEAR(RadToDeg(offsets[1]), 24.0, 1e-9);  // 20 degrees clockwise of the sensor's yaw
+  offsets = AlternativeHeadingOffsets(orientation, returned, 0.0);
+  ASSERT_EQ(offsets.size(), 3u);
+  EXPECT_NEAR(RadToDeg(offsets[2]), -26.0, 1e-9);
+  EXPECT_TRUE(AlternativeHeadingOffsets(orientation, returned, 1.5).empty());
+  orientation.yaw.found = false;
+  EXPECT_TRUE(AlternativeHeadingOffsets(orientation, returned, 0.0).empty());
 }
 
 TEST(LocalizerOptionsTest, AlternativeHeadingShareMustBeANonNegativeNumber) {

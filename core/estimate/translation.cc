@@ -208,15 +208,21 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   if (Status s = budget("translation hypotheses"); !s.ok()) return s;
   start = Clock::now();
   const double heading = view->heading_rad;
-  // The heading hypotheses: the input's, then the alternatives farther than the refinement's
-  // yaw range from every one before them.
+  // The heading hypotheses: the input's, then the alternatives farther than twice the
+  // refinement's yaw range from every one before them (angles wrapped), and at most 45 degrees
+  // from the input's (beyond, the search wedge below would take in most of the map).
   const double max_yaw = DegToRad(options.max_yaw_change_deg);
   std::vector<double> headings = {heading};
   for (double offset : alternative_heading_offsets_rad) {
     if (!std::isfinite(offset)) continue;
-    const double h = heading + std::remainder(offset, 2.0 * std::numbers::pi);
+    const double wrapped = std::remainder(offset, 2.0 * std::numbers::pi);
+    if (std::abs(wrapped) > std::numbers::pi / 4.0) continue;
+    const double h = heading + wrapped;
     bool distinct = true;
-    for (double other : headings) distinct = distinct && std::abs(h - other) > 2.0 * max_yaw;
+    for (double other : headings) {
+      distinct =
+          distinct && std::abs(std::remainder(h - other, 2.0 * std::numbers::pi)) > 2.0 * max_yaw;
+    }
     if (distinct) headings.push_back(h);
   }
   est.counters["headingHypotheses"] = static_cast<double>(headings.size());
@@ -226,6 +232,15 @@ StatusOr<TranslationEstimate> EstimateTranslation(
     starts.push_back(sensor_position +
                      options.start_circle_radius_m * Eigen::Vector2d(std::cos(a), std::sin(a)));
   }
+  // A start inside a building sees only its walls from inside: skip it.
+  std::vector<bool> start_inside(starts.size());
+  for (size_t k = 0; k < starts.size(); ++k) {
+    start_inside[k] = map.index.BuildingContaining(starts[k]).has_value();
+  }
+  std::vector<double> strength_of(camera.width, 0.0);
+  for (size_t i = 0; i < evidence->columns.size(); ++i) {
+    strength_of[evidence->columns[i]] = evidence->strengths[i];
+  }
   std::vector<std::vector<TranslationHypothesis>> hypotheses_by_heading(headings.size());
   HypothesisStats stats;
   double total_hypotheses = 0.0;
@@ -233,8 +248,7 @@ StatusOr<TranslationEstimate> EstimateTranslation(
     std::vector<TranslationHypothesis>& hypotheses = hypotheses_by_heading[hi];
     if (evidence->columns.size() >= 2) {
       for (size_t k = 0; k < starts.size(); ++k) {
-        // A start inside a building sees only its walls from inside: skip it.
-        if (map.index.BuildingContaining(starts[k]).has_value()) continue;
+        if (start_inside[k]) continue;
         GenerateTranslationHypotheses(map, starts[k], sensor_position, headings[hi], view->camera,
                                       evidence->columns, options.hypotheses, static_cast<int>(k),
                                       &hypotheses, &stats);
@@ -256,10 +270,6 @@ StatusOr<TranslationEstimate> EstimateTranslation(
     total_hypotheses += static_cast<double>(hypotheses.size());
     if (static_cast<int>(hypotheses.size()) > options.max_screened) {
       // Keep the hypotheses whose columns are the strongest edges.
-      std::vector<double> strength_of(camera.width, 0.0);
-      for (size_t i = 0; i < evidence->columns.size(); ++i) {
-        strength_of[evidence->columns[i]] = evidence->strengths[i];
-      }
       std::stable_sort(hypotheses.begin(), hypotheses.end(),
                        [&](const TranslationHypothesis& a, const TranslationHypothesis& b) {
                          return strength_of[a.column1] + strength_of[a.column2] >
@@ -347,56 +357,63 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   // Every heading's starts are screened; its grid points and eq. 9 hypotheses are pooled over
   // the headings and, where many, pre-screened on a sparser column subset first (a hypothesis
   // that explains the photo badly on every 16th column does so on every 4th too, and the
-  // scoring stage's cost is linear in hypotheses x columns), so more headings cost more
-  // pre-screening but not more screening.
+  // scoring stage's cost is linear in hypotheses x columns). So each more heading costs its
+  // hypotheses' and grid points' pre-screening, its starts and grid_keep grid points, but the
+  // screened hypotheses stay at most prescreen_keep.
   struct Candidate {
     Eigen::Vector2d position;
     double heading;
+    size_t order;  // screened in the order generated (score ties then resolve as before)
   };
+  // The grid: every grid_spacing_m over the search disc, outside the buildings and off the
+  // walls (the same points for every heading).
+  std::vector<Eigen::Vector2d> grid_points;
+  if (options.grid_spacing_m > 0.0) {
+    const double r = options.hypotheses.search_radius_m;
+    const int n = static_cast<int>(std::floor(r / options.grid_spacing_m));
+    for (int i = -n; i <= n; ++i) {
+      for (int j = -n; j <= n; ++j) {
+        const Eigen::Vector2d p = sensor_position + options.grid_spacing_m * Eigen::Vector2d(i, j);
+        if (in_search_area(p) && !NearAWall(map, p, options.hypotheses.min_wall_clearance_m)) {
+          grid_points.push_back(p);
+        }
+      }
+    }
+  }
   std::vector<std::pair<double, Candidate>> grid, pooled;
   size_t pooled_hypotheses = 0;
   for (const auto& h : hypotheses_by_heading) pooled_hypotheses += h.size();
   const bool prescreen = static_cast<int>(pooled_hypotheses) > options.prescreen_keep;
   for (size_t hi = 0; hi < headings.size(); ++hi) {
     const double h0 = headings[hi];
-    for (const Eigen::Vector2d& p : starts) {
-      if (map.index.BuildingContaining(p).has_value()) continue;
-      screened.push_back({p, h0, scorer->Score(coarse_index, p, h0, options.coarse_stride), h0});
+    for (size_t k = 0; k < starts.size(); ++k) {
+      if (start_inside[k]) continue;
+      screened.push_back(
+          {starts[k], h0, scorer->Score(coarse_index, starts[k], h0, options.coarse_stride), h0});
     }
-    // The grid starts: every grid_spacing_m over the search disc, outside the buildings and off
-    // the walls, pre-screened on the sparse columns, the grid_keep most likely screened like the
-    // hypotheses.
-    if (options.grid_spacing_m > 0.0) {
-      const double r = options.hypotheses.search_radius_m;
-      const int n = static_cast<int>(std::floor(r / options.grid_spacing_m));
-      for (int i = -n; i <= n; ++i) {
-        for (int j = -n; j <= n; ++j) {
-          const Eigen::Vector2d p =
-              sensor_position + options.grid_spacing_m * Eigen::Vector2d(i, j);
-          if (!in_search_area(p) || NearAWall(map, p, options.hypotheses.min_wall_clearance_m)) {
-            continue;
-          }
-          grid.push_back(
-              {scorer->Score(coarse_index, p, h0, options.prescreen_stride), Candidate{p, h0}});
-        }
-      }
+    for (const Eigen::Vector2d& p : grid_points) {
+      grid.push_back({scorer->Score(coarse_index, p, h0, options.prescreen_stride),
+                      Candidate{p, h0, grid.size()}});
     }
     for (const TranslationHypothesis& hyp : hypotheses_by_heading[hi]) {
       pooled.push_back(
           {prescreen ? scorer->Score(coarse_index, hyp.position, h0, options.prescreen_stride)
                      : 0.0,
-           Candidate{hyp.position, h0}});
+           Candidate{hyp.position, h0, pooled.size()}});
     }
   }
-  const auto keep_best = [](std::vector<std::pair<double, Candidate>>* v, int keep) {
-    if (static_cast<int>(v->size()) <= keep) return;
-    std::nth_element(v->begin(), v->begin() + keep, v->end(),
+  // The `keep` most likely on the sparse columns, back in the order generated.
+  const auto keep_best = [](std::vector<std::pair<double, Candidate>>* v, size_t keep) {
+    if (v->size() <= keep) return;
+    std::nth_element(v->begin(), v->begin() + static_cast<std::ptrdiff_t>(keep), v->end(),
                      [](const auto& a, const auto& b) { return a.first > b.first; });
     v->resize(keep);
+    std::sort(v->begin(), v->end(),
+              [](const auto& a, const auto& b) { return a.second.order < b.second.order; });
   };
   if (options.grid_spacing_m > 0.0) est.counters["gridStarts"] = static_cast<double>(grid.size());
-  keep_best(&grid, options.grid_keep * static_cast<int>(headings.size()));
-  if (prescreen) keep_best(&pooled, options.prescreen_keep);
+  keep_best(&grid, static_cast<size_t>(options.grid_keep) * headings.size());
+  if (prescreen) keep_best(&pooled, static_cast<size_t>(options.prescreen_keep));
   est.counters["prescreenedOut"] = static_cast<double>(pooled_hypotheses - pooled.size());
   for (const auto* list : {&grid, &pooled}) {
     for (const auto& [unused, c] : *list) {
@@ -621,7 +638,7 @@ StatusOr<TranslationEstimate> EstimateTranslation(
                 "translation %s: %.1f m from the sensor, yaw %+.2f deg, tilt %+.2f/%+.2f deg, "
                 "confidence %.2f",
                 est.localized ? "found" : "unsure, sensor position kept",
-                features.offset_from_sensor_m, features.yaw_correction_deg,
+                features.offset_from_sensor_m, RadToDeg(est.yaw_correction_rad),
                 RadToDeg(est.pitch_correction_rad), RadToDeg(est.roll_correction_rad),
                 est.confidence);
   est.message = buffer;

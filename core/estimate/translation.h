@@ -13,12 +13,14 @@
 //      scored columns;
 //   5. pattern search on position and yaw on the likelihood from the best few; most likely wins.
 //
-// The seven starts share one scorer and one hypothesis list (duplicates removed), which is the
-// same as running the pipeline from each start and keeping the most likely result, without
-// scoring a hypothesis twice.
+// The seven starts share one scorer and one hypothesis list per heading (duplicates removed),
+// which is the same as running the pipeline from each start and keeping the most likely result,
+// without scoring a hypothesis twice. Alternative headings (EstimateTranslation below) share the
+// upright view, the column evidence and the scorer; each has its own hypotheses.
 //
 // Confidence: the probability that the winner is within 2 m, from the likelihood margin to the
-// best hypothesis farther than runner_up_separation_m from it and a few other quantities of the
+// best hypothesis farther than runner_up_separation_m from it (or searched from another
+// heading) and a few other quantities of the
 // answer (translation_confidence.h), fitted on rendered scenes. Below min_confidence the stage
 // says it is unsure and the caller keeps the sensor position.
 
@@ -71,7 +73,7 @@ struct TranslationOptions {
   double start_circle_radius_m = 12.5;
   // Screening: every hypothesis on every coarse_stride-th scored column.
   int coarse_stride = 4;
-  int max_screened = 8000;  // hypotheses beyond this (weakest column pairs) are dropped
+  int max_screened = 8000;  // per heading: hypotheses beyond this (weakest column pairs) dropped
   // Above prescreen_keep hypotheses, all are first scored on every prescreen_stride-th scored
   // column and only the prescreen_keep most likely go on to the screening: bounds the stage's
   // p95 (a photo with many corners and columns yields thousands of hypotheses).
@@ -88,7 +90,8 @@ struct TranslationOptions {
   // Side validation scenes scored better at the truth than at the answer. 2 m is inside the
   // refinement's basin: there, most likely within 1 / 2 / 4 m 56 / 70 / 77 -> 68 / 79 / 82 %
   // (1.5 m: the same, for 14 ms more), for about 12 ms of one core. 0: off. grid_keep 100 and
-  // 400 gave the same answers on the validation scenes (LES and Heidelberg, 100 each).
+  // 400 gave the same answers on the validation scenes (LES and Heidelberg, 100 each). Per
+  // heading hypothesis: grid_keep for each.
   double grid_spacing_m = 2.0;
   int grid_keep = 100;
   // Distinct hypotheses (farther apart than distinct_m) rescored on all scored columns, and
@@ -129,7 +132,8 @@ struct TranslationOptions {
   double refine_tilt_step_deg = 0.3;
   double refine_min_tilt_step_deg = 0.02;
   double max_tilt_change_deg = 3.0;
-  // The best hypothesis this far from the winner is the runner-up of the confidence's margin.
+  // The best hypothesis this far from the winner (or from another heading hypothesis) is the
+  // runner-up of the confidence's margin.
   double runner_up_separation_m = 3.0;
   // A candidate column agrees with the winner when a model edge is this close (share of the
   // image width: 1 % is 10 px at 1024).

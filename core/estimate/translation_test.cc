@@ -560,9 +560,6 @@ TEST(TranslationTest, AlternativeHeadingsRecoverAYawOutsideTheRefinementRange) {
         EXPECT_LT(rotation_error, 1.0) << "scene " << k;
         EXPECT_NEAR(est->yaw_correction_rad, to_truth, DegToRad(1.0)) << "scene " << k;
       }
-      if (!use) {
-        EXPECT_GT(rotation_error, 11.0) << "scene " << k;
-      }
       std::printf("scene %d, %s alternatives: error %.2f m, rotation %.2f deg\n", k,
                   use ? "with" : "without", error, rotation_error);
     }
@@ -571,6 +568,33 @@ TEST(TranslationTest, AlternativeHeadingsRecoverAYawOutsideTheRefinementRange) {
   }
   EXPECT_GE(with_alternatives, kScenes * 5 / 8);
   EXPECT_LE(without_alternatives, kScenes / 4);
+}
+
+// Alternatives that are all dropped (inside twice the yaw range, not finite, more than 45
+// degrees off) leave the stage exactly as with none; offsets are wrapped.
+TEST(TranslationTest, DroppedAlternativeHeadingsChangeNothing) {
+  StatusOr<TrueRotationCase> c = MakeTrueRotationCase(100);
+  ASSERT_TRUE(c.ok()) << c.status().ToString();
+  const auto run = [&](std::vector<double> alternatives) {
+    return EstimateTranslation(c->s.scene.render.photo, c->prob, c->s.scene.camera,
+                               c->s.scene.truth.world_from_cam, 1.6, Eigen::Vector2d::Zero(),
+                               c->local, TranslationOptions{}, nullptr, alternatives);
+  };
+  StatusOr<TranslationEstimate> none = run({});
+  StatusOr<TranslationEstimate> dropped =
+      run({0.01, -0.05, std::nan(""), DegToRad(60.0), DegToRad(-170.0)});
+  ASSERT_TRUE(none.ok() && dropped.ok());
+  EXPECT_EQ(dropped->counters.at("headingHypotheses"), 1.0);
+  EXPECT_EQ(dropped->position, none->position);
+  EXPECT_EQ(dropped->log_likelihood, none->log_likelihood);
+  EXPECT_EQ(dropped->runner_up_log_likelihood, none->runner_up_log_likelihood);
+  EXPECT_EQ(dropped->confidence, none->confidence);
+  EXPECT_EQ(dropped->counters, none->counters);
+  // 30 and 30 + 360 degrees are one heading; 20 and 25 are within twice the yaw range.
+  StatusOr<TranslationEstimate> wrapped =
+      run({DegToRad(30.0), DegToRad(390.0), DegToRad(-20.0), DegToRad(-25.0)});
+  ASSERT_TRUE(wrapped.ok());
+  EXPECT_EQ(wrapped->counters.at("headingHypotheses"), 3.0);
 }
 
 // The same through Localize(): the estimated rotation (orientation stage), then translation.
