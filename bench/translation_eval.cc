@@ -33,7 +33,6 @@
 #include "core/map/city_map.h"
 #include "core/map/in_memory_tile_source.h"
 #include "core/map/osm_import.h"
-#include "core/vision/patch_classifier_segmenter.h"
 
 namespace citypose {
 namespace {
@@ -105,8 +104,8 @@ int Run(int argc, char** argv) {
   // --segmenter MODEL: p(façade) from the patch segmenter instead of the label image.
   std::shared_ptr<const Segmenter> segmenter;
   if (!segmenter_model.empty()) {
-    StatusOr<std::unique_ptr<PatchClassifierSegmenter>> created =
-        PatchClassifierSegmenter::Create(PatchClassifierOptionsForTranslation(segmenter_model));
+    StatusOr<std::shared_ptr<const Segmenter>> created =
+        CreatePatchClassifierForTranslation(segmenter_model);
     if (!created.ok()) {
       std::fprintf(stderr, "%s\n", created.status().ToString().c_str());
       return 1;

@@ -37,13 +37,11 @@ StatusOr<std::unique_ptr<CityMapBackend>> CityMapBackend::FromSource(
     const CityMapBackendOptions& given) {
   CityMapBackendOptions options = given;
   if (!options.facade_model.empty()) {
-    StatusOr<std::unique_ptr<PatchClassifierSegmenter>> segmenter =
-        PatchClassifierSegmenter::Create(
-            PatchClassifierOptionsForTranslation(options.facade_model));
+    StatusOr<std::shared_ptr<const Segmenter>> segmenter =
+        CreatePatchClassifierForTranslation(options.facade_model);
     if (!segmenter.ok()) return segmenter.status();
     // One segmenter (thread-safe, immutable after Create) serves every worker.
-    UseSegmenter(std::shared_ptr<const Segmenter>(std::move(segmenter).value()),
-                 &options.localizer);
+    UseSegmenter(std::move(segmenter).value(), &options.localizer);
   }
   // Invalid estimator options are the operator's mistake, not the client's: refuse to start
   // rather than answer every request with an error.

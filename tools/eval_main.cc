@@ -412,16 +412,15 @@ int Run(int argc, char** argv) {
 
   LocalizerOptions localizer;
   if (opt.facade == "patch") {
-    StatusOr<std::unique_ptr<PatchClassifierSegmenter>> segmenter =
-        PatchClassifierSegmenter::Create(PatchClassifierOptionsForTranslation(
-            opt.segmenter_model.empty()
-                ? std::string(CITYPOSE_SOURCE_DIR) + "/" + kDefaultPatchModelRelativePath
-                : opt.segmenter_model));
+    StatusOr<std::shared_ptr<const Segmenter>> segmenter = CreatePatchClassifierForTranslation(
+        opt.segmenter_model.empty()
+            ? std::string(CITYPOSE_SOURCE_DIR) + "/" + kDefaultPatchModelRelativePath
+            : opt.segmenter_model);
     if (!segmenter.ok()) {
       std::cerr << "citypose-eval: " << segmenter.status().ToString() << "\n";
       return 1;
     }
-    UseSegmenter(std::shared_ptr<const Segmenter>(std::move(segmenter).value()), &localizer);
+    UseSegmenter(std::move(segmenter).value(), &localizer);
   }
   std::vector<SceneOutcome> outcomes(names->size());
   std::atomic<size_t> next{0};

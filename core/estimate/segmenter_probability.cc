@@ -65,17 +65,21 @@ FacadeProbabilityProvider MakeSegmenterProbabilityProvider(
   };
 }
 
-PatchClassifierOptions PatchClassifierOptionsForTranslation(const std::string& model_path) {
+StatusOr<std::shared_ptr<const Segmenter>> CreatePatchClassifierForTranslation(
+    const std::string& model_path) {
   PatchClassifierOptions options;
   options.model_path = model_path;
   options.edge_refinement_factor = 4;
-  return options;
+  StatusOr<std::unique_ptr<PatchClassifierSegmenter>> segmenter =
+      PatchClassifierSegmenter::Create(options);
+  if (!segmenter.ok()) return segmenter.status();
+  return std::shared_ptr<const Segmenter>(std::move(segmenter).value());
 }
 
 TranslationConfidenceCalibration PatchClassifierConfidenceCalibration() {
   TranslationConfidenceCalibration c;
   // citypose-fit-confidence on 350 renders of maps no evaluation uses (models/README.md), with
-  // the maps served at 4x (PatchClassifierOptionsForTranslation) and the yaw stage's
+  // the maps served at 4x (CreatePatchClassifierForTranslation) and the yaw stage's
   // alternative headings searched. At 0.5 there: 306 localized, 70.9 / 83.4 / 88.6 % of the
   // answers within 1 / 2 / 4 m, 1.1 % worse than the sensor. The gate is the lowest with at
   // most 1 % of the answers worse than the sensor by more than 1 m, on 400 validation scenes

@@ -46,7 +46,8 @@ StatusOr<FacadeProbabilityMap> FacadeProbabilityFromSegmentation(
 FacadeProbabilityProvider MakeSegmenterProbabilityProvider(
     std::shared_ptr<const Segmenter> segmenter, const SegmenterProbabilityOptions& options = {});
 
-// The patch classifier's options as the translation stage runs it: its probability maps served
+// The patch classifier loaded as the translation stage runs it (PatchClassifierSegmenter::Create's
+// errors for a missing or damaged model): its probability maps served
 // at 4x the grid (edge_refinement_factor) rather than its default 2x, sharper where eq. 10 is
 // decided (the skyline, the walls' edges and feet). Measured with citypose-eval-translation at
 // the true rotation, the 4 validation sets of 100 renders pooled: most likely position within
@@ -55,7 +56,9 @@ FacadeProbabilityProvider MakeSegmenterProbabilityProvider(
 // the factor and eps 0.003 or 0.03 were no better). It costs Segment() about 5 ms a 1024x768
 // photo, and LabelMeFacade's IoUs are the same either way (façade 0.790 / sky 0.811 against
 // 0.791 / 0.814), so a plain segmentation (citypose-segment) keeps the default.
-PatchClassifierOptions PatchClassifierOptionsForTranslation(const std::string& model_path);
+// The calibrations below (and UseSegmenter) were fitted on these maps.
+StatusOr<std::shared_ptr<const Segmenter>> CreatePatchClassifierForTranslation(
+    const std::string& model_path);
 
 // The translation confidence calibration of the shipped patch classifier
 // (models/patch_segmenter.yml.gz), fitted with `citypose-fit-confidence` on

@@ -33,6 +33,7 @@
 #include "core/synth/osm_scene_loader.h"
 #include "core/synth/scene_geometry.h"
 #include "core/synth/scene_renderer.h"
+#include "core/vision/patch_classifier_segmenter.h"
 
 namespace citypose {
 namespace {
@@ -707,6 +708,21 @@ TEST(SegmenterProbabilityTest, MapsOfDifferentSizesAreRejected) {
   seg.window_probability = cv::Mat(5, 5, CV_32F, cv::Scalar(0.1f));
   EXPECT_EQ(FacadeProbabilityFromSegmentation(seg, seg.input_size).status().code(),
             StatusCode::kInvalidArgument);
+}
+
+// The shipped model as the translation stage loads it: maps at 4x the 64x48 grid of a 512x384
+// photo; a missing model is the loader's NotFound.
+TEST(SegmenterProbabilityTest, PatchClassifierForTranslationServesFourTimesTheGrid) {
+  StatusOr<std::shared_ptr<const Segmenter>> segmenter = CreatePatchClassifierForTranslation(
+      std::string(CITYPOSE_SOURCE_DIR) + "/" + kDefaultPatchModelRelativePath);
+  ASSERT_TRUE(segmenter.ok()) << segmenter.status().ToString();
+  cv::Mat photo(384, 512, CV_8UC3);
+  cv::randu(photo, cv::Scalar::all(0), cv::Scalar::all(255));
+  StatusOr<SegmentationResult> result = (*segmenter)->Segment(photo);
+  ASSERT_TRUE(result.ok()) << result.status().ToString();
+  EXPECT_EQ(result->working_size, cv::Size(256, 192));
+  EXPECT_EQ(CreatePatchClassifierForTranslation("/nonexistent/model.yml.gz").status().code(),
+            StatusCode::kNotFound);
 }
 
 // A segmenter that answers one flat map: enough to see what UseSegmenter wires per name.
