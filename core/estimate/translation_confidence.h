@@ -49,9 +49,11 @@ struct TranslationConfidenceCalibration {
   // source on 400 validation scenes (Lower East Side and Heidelberg, 200 each) as the lowest
   // gate with at most 1 % of the answers worse than the sensor by more than 1 m (label oracle,
   // 0.6: 78.8 / 84.5 / 88.0 % within 1 / 2 / 4 m, 0.8 % worse by more than 1 m, 1.2 % by any
-  // amount; the patch classifier's is 0.5, segmenter_probability.cc). Not refitted since the
-  // translation stage searches alternative headings (LocalizerOptions), which Localize() with
-  // label images does too.
+  // amount; the patch classifier's is 0.5, segmenter_probability.cc). Refitted on the same
+  // renders after the translation stage took the alternative headings (LocalizerOptions), which
+  // Localize() with label images searches too: {-1.369, 1.337, 0.180, -0.706, -0.855, -0.429,
+  // 0.509}, and at 0.6 the 400 validation answers were 80.8 / 86.5 / 89.5 % against 80.8 /
+  // 86.2 / 89.5 % with these weights (0.2 % worse by more than 1 m either way): not changed.
   double min_confidence = 0.6;
   // And the winner must beat the best pose runner_up_separation_m away by this much per column:
   // when another place explains the photo as well, no weight on the other terms makes the
