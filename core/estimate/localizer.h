@@ -56,7 +56,9 @@ struct LocalizerOptions {
   // (citypose-eval-translation, Localize() within 1 / 2 / 4 m, the 4 validation sets pooled,
   // confidence not refitted): none 64.5 / 71.8 / 77.5 %, 0.5 66.0 / 73.3 / 78.3 %, every peak
   // (0) 65.8 / 73.3 / 78.3 % for twice the scoring time (Heidelberg median 45 against 21 ms);
-  // the sensor's own heading as one more was no better (65.8 / 72.5 / 77.5 %).
+  // the sensor's own heading as one more was no better (65.8 / 72.5 / 77.5 %), nor were two
+  // fixed headings 6.5 degrees either side of the answer's (with the refitted confidence:
+  // 65.3 / 73.5 / 79.5 % against 67.0 / 76.0 / 81.3 %).
   double alternative_heading_min_score_share = 0.5;
   // The heading prior of the yaw stage (YawOptions::heading_prior_sigma_deg): the request's
   // headingAccuracyDeg, not below min_heading_accuracy_deg (phones report optimistic figures),
