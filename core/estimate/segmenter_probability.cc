@@ -70,6 +70,7 @@ StatusOr<std::shared_ptr<const Segmenter>> CreatePatchClassifierForTranslation(
   PatchClassifierOptions options;
   options.model_path = model_path;
   options.edge_refinement_factor = 4;
+  options.sky_colour_power = 1.0;
   StatusOr<std::unique_ptr<PatchClassifierSegmenter>> segmenter =
       PatchClassifierSegmenter::Create(options);
   if (!segmenter.ok()) return segmenter.status();

@@ -55,7 +55,8 @@ FacadeProbabilityProvider MakeSegmenterProbabilityProvider(
 // and 78.3 / 83.5 / 87.3 %, for 16 and 40 ms a photo; a guided-filter radius of half or twice
 // the factor and eps 0.003 or 0.03 were no better). It costs Segment() about 5 ms a 1024x768
 // photo, and LabelMeFacade's IoUs are the same either way (façade 0.790 / sky 0.811 against
-// 0.791 / 0.814), so a plain segmentation (citypose-segment) keeps the default.
+// 0.791 / 0.814), so a plain segmentation (citypose-segment) keeps the default. Its sky colour
+// step keeps the full power of 1, which the renders prefer (PatchClassifierOptions).
 // The calibrations below (and UseSegmenter) were fitted on these maps.
 StatusOr<std::shared_ptr<const Segmenter>> CreatePatchClassifierForTranslation(
     const std::string& model_path);

@@ -174,8 +174,15 @@ struct PatchClassifierOptions {
   // 46 % (power 0.5: 41 / 39 %); the vegetation step then took Localize()'s answers within 1 m
   // from 30 to 33 % and 29 to 36 %. LabelMeFacade (first 150 val photos): sky IoU 0.766 ->
   // 0.784, vegetation 0.355 -> 0.411. A ground step lowered ground IoU; a second sky step
-  // lowered sky IoU.
-  double sky_colour_power = 1.0;
+  // lowered sky IoU. Since the auto-context stage (which sees each cell's colour against the
+  // photo's own sky) a full sky step counts the colour twice on real photos: the sky power
+  // was re-chosen on the first 200 LabelMeFacade val photos (sky IoU 0.797 / 0.805 / 0.808 /
+  // 0.811 / 0.812 / 0.809 at 1 / 0.7 / 0.5 / 0.3 / 0.15 / 0; façade within 0.004), 0.3 in the
+  // middle of the flat part; all 400: sky 0.814 -> 0.824, façade 0.791 -> 0.793. The
+  // translation stage keeps 1 (CreatePatchClassifierForTranslation): on the renders 0.5 lost
+  // (true rotation, most likely within 1 / 2 / 4 m, the 4 validation sets pooled: 76.0 / 82.0 /
+  // 85.8 % against 76.5 / 82.8 / 86.8 %).
+  double sky_colour_power = 0.3;
   double vegetation_colour_power = 1.0;
   bool IsValid(std::string* error) const;
 };
