@@ -120,6 +120,10 @@ void UseSegmenter(std::shared_ptr<const Segmenter> segmenter, LocalizerOptions* 
     // (within 1 m 57 -> 53 and 60 -> 58 %, confidence not refitted): no consistent gain. Where the
     // truth loses (the tool's split table, median nats above / below the horizon over the misses):
     // the Lower East Side sets 0 / -719 and 0 / -524, Heidelberg -687 / -200 and -152 / -464.
+    // With the 4x maps and the alternative headings (the 4 validation sets pooled, true
+    // rotation / Localize() within 1 / 2 / 4 m, confidence not refitted; 76.5 / 82.8 / 86.8 and
+    // 67.0 / 76.0 / 81.3 % at 0.3): 0.15 gave 78.0 / 84.3 / 87.8 and 65.8 / 74.3 / 79.0 %, 0.5
+    // gave 76.5 / 83.0 / 86.3 and 65.0 / 75.8 / 81.8 %.
     options->translation.scorer.below_horizon_weight = 0.3;
     // Nor does it fix the residual pitch and roll (the refinement's row shift and slope of the
     // model intervals follow its boundaries, not the walls): off, 100 Lower East Side validation
@@ -127,7 +131,9 @@ void UseSegmenter(std::shared_ptr<const Segmenter> segmenter, LocalizerOptions* 
     // 100 Heidelberg 69 / 29 instead of 61 / 20 %. The label oracle keeps it. Re-measured with
     // the model of 6cc74d3 (citypose-eval-translation, Localize() within 1 / 2 / 4 m, the 4
     // validation sets pooled: 62.3 / 71.5 / 77.0 % off): a 0.3 deg step gave 57.3 / 66.3 /
-    // 74.0 %, a 0.15 deg step within 1 deg 58.5 / 68.3 / 73.8 %.
+    // 74.0 %, a 0.15 deg step within 1 deg 58.5 / 68.3 / 73.8 %; again with the 4x maps and the
+    // alternative headings (67.0 / 76.0 / 81.3 % off): 61.0 / 71.3 / 78.8 and 62.5 / 73.0 /
+    // 79.5 %.
     options->translation.refine_tilt_step_deg = 0.0;
   }
   options->facade_probability =
