@@ -45,20 +45,20 @@ struct LocalizerOptions {
   // share of the highest peak's (the raw consensus, before the heading prior) are searched by
   // the translation stage too, beside the orientation's answer; eq. 10 picks the heading with
   // the position (0: every peak; above 1: off). The yaw stage's own answer, peaks[0], is among
-  // them: the joint refinement may have turned up to 10 degrees away from it, and only
-  // headings more than twice max_yaw_change_deg from one already searched are added
-  // (AlternativeHeadingOffsets, EstimateTranslation). Why: where the map offers façades at several
-  // angles (Heidelberg's old town), the line consensus sometimes settles on the wrong set, 5-27
-  // degrees off, and the prior on the compass cannot tell; the photo's façade layout can (16 of the
-  // 400 validation renders were more than 5 degrees off, 15 of them Heidelberg; 9 of those are then
-  // within 1 m, and 1 answer within 5 degrees was turned past it). The headings differ only about
-  // the vertical, so they share the upright view and are scored on the same columns. Measured
-  // (citypose-eval-translation, Localize() within 1 / 2 / 4 m, the 4 validation sets pooled,
-  // confidence not refitted): none 64.5 / 71.8 / 77.5 %, 0.5 66.0 / 73.3 / 78.3 %, every peak
-  // (0) 65.8 / 73.3 / 78.3 % for twice the scoring time (Heidelberg median 45 against 21 ms);
-  // the sensor's own heading as one more was no better (65.8 / 72.5 / 77.5 %), nor were two
-  // fixed headings 6.5 degrees either side of the answer's (with the refitted confidence:
-  // 65.3 / 73.5 / 79.5 % against 67.0 / 76.0 / 81.3 %).
+  // them when its raw score passes (the prior may have ranked it first): the joint refinement may
+  // have turned up to 10 degrees away from it, and only headings more than twice max_yaw_change_deg
+  // from one already searched are added (AlternativeHeadingOffsets, EstimateTranslation). Why:
+  // where the map offers façades at several angles (Heidelberg's old town), the line consensus
+  // sometimes settles on the wrong set, 5-27 degrees off, and the prior on the compass cannot tell;
+  // the photo's façade layout can (16 of the 400 validation renders were more than 5 degrees off,
+  // 15 of them Heidelberg; 9 of those are then within 1 m, and 1 answer within 5 degrees was turned
+  // past it). The headings differ only about the vertical, so they share the upright view and are
+  // scored on the same columns. Measured (citypose-eval-translation, Localize() within 1 / 2 / 4 m,
+  // the 4 validation sets pooled, confidence not refitted): none 64.5 / 71.8 / 77.5 %, 0.5 66.0
+  // / 73.3 / 78.3 %, every peak (0) 65.8 / 73.3 / 78.3 % for twice the scoring time (Heidelberg
+  // median 45 against 21 ms); the sensor's own heading as one more was no better (65.8 / 72.5
+  // / 77.5 %), nor were two fixed headings 6.5 degrees either side of the answer's (with the
+  // refitted confidence: 65.3 / 73.5 / 79.5 % against 67.0 / 76.0 / 81.3 %).
   double alternative_heading_min_score_share = 0.5;
   // The heading prior of the yaw stage (YawOptions::heading_prior_sigma_deg): the request's
   // headingAccuracyDeg, not below min_heading_accuracy_deg (phones report optimistic figures),
@@ -79,7 +79,7 @@ struct LocalizerOptions {
 };
 
 // The headings LocalizerOptions::alternative_heading_min_score_share selects from the yaw
-// stage's peaks, as offsets (radians, clockwise from north, wrapped to [-pi, pi]) from the
+// stage's peaks, as offsets (radians, clockwise from north, wrapped to (-pi, pi]) from the
 // heading of `world_from_cam`, the rotation the orientation stage returned. Empty when the yaw
 // stage found nothing or the share is above 1.
 std::vector<double> AlternativeHeadingOffsets(const OrientationEstimate& orientation,

@@ -209,7 +209,7 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   start = Clock::now();
   const double heading = view->heading_rad;
   // The heading hypotheses: the input's, then the alternatives farther than twice the
-  // refinement's yaw range from every one before them (angles wrapped), and at most 45 degrees
+  // refinement's yaw range from every one before them (offsets wrapped), and at most 45 degrees
   // from the input's (beyond, the search wedge below would take in most of the map).
   const double max_yaw = DegToRad(options.max_yaw_change_deg);
   std::vector<double> headings = {heading};
@@ -217,12 +217,10 @@ StatusOr<TranslationEstimate> EstimateTranslation(
     if (!std::isfinite(offset)) continue;
     const double wrapped = std::remainder(offset, 2.0 * std::numbers::pi);
     if (std::abs(wrapped) > std::numbers::pi / 4.0) continue;
+    // Within +-45 degrees of `heading`, so plain differences need no wrapping.
     const double h = heading + wrapped;
     bool distinct = true;
-    for (double other : headings) {
-      distinct =
-          distinct && std::abs(std::remainder(h - other, 2.0 * std::numbers::pi)) > 2.0 * max_yaw;
-    }
+    for (double other : headings) distinct = distinct && std::abs(h - other) > 2.0 * max_yaw;
     if (distinct) headings.push_back(h);
   }
   est.counters["headingHypotheses"] = static_cast<double>(headings.size());
@@ -363,7 +361,7 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   struct Candidate {
     Eigen::Vector2d position;
     double heading;
-    size_t order;  // screened in the order generated (score ties then resolve as before)
+    size_t order;  // screened in the order generated
   };
   // The grid: every grid_spacing_m over the search disc, outside the buildings and off the
   // walls (the same points for every heading).

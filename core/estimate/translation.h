@@ -90,8 +90,8 @@ struct TranslationOptions {
   // Side validation scenes scored better at the truth than at the answer. 2 m is inside the
   // refinement's basin: there, most likely within 1 / 2 / 4 m 56 / 70 / 77 -> 68 / 79 / 82 %
   // (1.5 m: the same, for 14 ms more), for about 12 ms of one core. 0: off. grid_keep 100 and
-  // 400 gave the same answers on the validation scenes (LES and Heidelberg, 100 each). Per
-  // heading hypothesis: grid_keep for each.
+  // 400 gave the same answers on the validation scenes (LES and Heidelberg, 100 each). With
+  // several heading hypotheses the best grid_keep x headings over all of them are kept.
   double grid_spacing_m = 2.0;
   int grid_keep = 100;
   // Distinct hypotheses (farther apart than distinct_m) rescored on all scored columns, and
@@ -192,7 +192,8 @@ using BudgetCheck = std::function<Status(const char* next_stage)>;
 // `alternative_heading_offsets_rad`: other headings to search besides world_from_cam's (added to
 // its heading, clockwise from north; LocalizerOptions::alternative_heading_min_score_share says
 // where they come from). Each is searched like the input's, with hypotheses and grid starts of
-// its own, and those within twice max_yaw_change_deg of one before it are dropped; the winner's
+// its own; those not finite, more than 45 degrees from the input's (offsets wrapped) or within
+// twice max_yaw_change_deg of one before them are dropped; the winner's
 // yaw correction may then be any of them plus the refinement's.
 StatusOr<TranslationEstimate> EstimateTranslation(
     const cv::Mat& photo, const FacadeProbabilityMap& probability, const PinholeCamera& camera,

@@ -591,11 +591,12 @@ TEST(TranslationTest, DroppedAlternativeHeadingsChangeNothing) {
   EXPECT_EQ(dropped->runner_up_log_likelihood, none->runner_up_log_likelihood);
   EXPECT_EQ(dropped->confidence, none->confidence);
   EXPECT_EQ(dropped->counters, none->counters);
-  // 30 and 30 + 360 degrees are one heading; 20 and 25 are within twice the yaw range.
+  // 400 degrees is 40 (offsets are wrapped before the 45-degree cut), 10 from 30; -25 is within
+  // twice the yaw range of -20.
   StatusOr<TranslationEstimate> wrapped =
-      run({DegToRad(30.0), DegToRad(390.0), DegToRad(-20.0), DegToRad(-25.0)});
+      run({DegToRad(30.0), DegToRad(400.0), DegToRad(-20.0), DegToRad(-25.0)});
   ASSERT_TRUE(wrapped.ok());
-  EXPECT_EQ(wrapped->counters.at("headingHypotheses"), 3.0);
+  EXPECT_EQ(wrapped->counters.at("headingHypotheses"), 4.0);
 }
 
 // The same through Localize(): the estimated rotation (orientation stage), then translation.
@@ -721,6 +722,20 @@ TEST(SegmenterProbabilityTest, PatchClassifierForTranslationServesFourTimesTheGr
   StatusOr<SegmentationResult> result = (*segmenter)->Segment(photo);
   ASSERT_TRUE(result.ok()) << result.status().ToString();
   EXPECT_EQ(result->working_size, cv::Size(256, 192));
+  // The full sky colour step (the renders' choice), not PatchClassifierOptions' default.
+  PatchClassifierOptions full_sky;
+  full_sky.model_path = std::string(CITYPOSE_SOURCE_DIR) + "/" + kDefaultPatchModelRelativePath;
+  full_sky.edge_refinement_factor = 4;
+  full_sky.sky_colour_power = 1.0;
+  StatusOr<std::unique_ptr<PatchClassifierSegmenter>> reference =
+      PatchClassifierSegmenter::Create(full_sky);
+  ASSERT_TRUE(reference.ok()) << reference.status().ToString();
+  StatusOr<SegmentationResult> expected = (*reference)->Segment(photo);
+  ASSERT_TRUE(expected.ok());
+  for (size_t k = 0; k < result->probabilities.size(); ++k) {
+    EXPECT_EQ(cv::norm(result->probabilities[k], expected->probabilities[k], cv::NORM_INF), 0.0)
+        << "class " << k;
+  }
   EXPECT_EQ(CreatePatchClassifierForTranslation("/nonexistent/model.yml.gz").status().code(),
             StatusCode::kNotFound);
 }

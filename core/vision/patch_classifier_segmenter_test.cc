@@ -370,8 +370,9 @@ TEST(PatchClassifierSegmenterTest, TrainingOptionsRejectNegativeBoundaryCells) {
 
 // Measured with the committed model on val photos 1-5 (citypose-eval-seg --limit 5), minus a
 // margin for other OpenCV builds and JPEG decoders.
-constexpr double kFacadeFloor = 0.70;  // measured 0.793 (the previous model: 0.774)
-// Measured 0.783 (0.689 without the colour steps, which this floor would catch).
+constexpr double kFacadeFloor = 0.70;  // measured 0.776 (0.793 with the sky step at power 1)
+// Measured 0.730 with the sky step at the default power of 0.3 (0.783 at power 1; 0.695 without
+// the sky step, which this floor would catch).
 constexpr double kSkyFloor = 0.70;
 
 // Façade IoU on the first val photos. The floor is the figure measured with the committed model
