@@ -213,6 +213,7 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   // from the input's (beyond, the search wedge below would take in most of the map).
   const double max_yaw = DegToRad(options.max_yaw_change_deg);
   std::vector<double> headings = {heading};
+  double widest_offset = 0.0;  // widens the search wedge below
   for (double offset : alternative_heading_offsets_rad) {
     if (!std::isfinite(offset)) continue;
     const double wrapped = std::remainder(offset, 2.0 * std::numbers::pi);
@@ -221,7 +222,9 @@ StatusOr<TranslationEstimate> EstimateTranslation(
     const double h = heading + wrapped;
     bool distinct = true;
     for (double other : headings) distinct = distinct && std::abs(h - other) > 2.0 * max_yaw;
-    if (distinct) headings.push_back(h);
+    if (!distinct) continue;
+    headings.push_back(h);
+    widest_offset = std::max(widest_offset, std::abs(wrapped));
   }
   est.counters["headingHypotheses"] = static_cast<double>(headings.size());
   std::vector<Eigen::Vector2d> starts = {sensor_position};
@@ -295,11 +298,7 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   const double half_fov =
       std::atan(std::max(view->camera.cx + 0.5, camera.width - 0.5 - view->camera.cx) /
                 view->camera.fx) +
-      DegToRad(options.max_yaw_change_deg + 1.0) + [&] {
-        double widest = 0.0;
-        for (double h : headings) widest = std::max(widest, std::abs(h - heading));
-        return widest;
-      }();
+      DegToRad(options.max_yaw_change_deg + 1.0) + widest_offset;
   FacadeIndex wedge_index;
   // Screening casts only against the façades within screening_distance_m: CastColumns' cost
   // is linear (plus a sort) in the façades it is given, whatever the column count, and the
@@ -413,6 +412,7 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   keep_best(&grid, static_cast<size_t>(options.grid_keep) * headings.size());
   if (prescreen) keep_best(&pooled, static_cast<size_t>(options.prescreen_keep));
   est.counters["prescreenedOut"] = static_cast<double>(pooled_hypotheses - pooled.size());
+  screened.reserve(screened.size() + grid.size() + pooled.size());
   for (const auto* list : {&grid, &pooled}) {
     for (const auto& [unused, c] : *list) {
       screened.push_back({c.position, c.heading,

@@ -352,10 +352,14 @@ struct TrueRotationCase {
   Eigen::Vector2d truth;
   FacadeProbabilityMap prob;
 
-  StatusOr<TranslationEstimate> Run(const TranslationOptions& options) const {
-    return EstimateTranslation(s.scene.render.photo, prob, s.scene.camera,
-                               s.scene.truth.world_from_cam, 1.6, Eigen::Vector2d::Zero(), local,
-                               options);
+  // At the true rotation, or at `world_from_cam` when given, with `alternatives` headings.
+  StatusOr<TranslationEstimate> Run(const TranslationOptions& options,
+                                    const Eigen::Matrix3d* world_from_cam = nullptr,
+                                    std::span<const double> alternatives = {}) const {
+    return EstimateTranslation(
+        s.scene.render.photo, prob, s.scene.camera,
+        world_from_cam != nullptr ? *world_from_cam : s.scene.truth.world_from_cam, 1.6,
+        Eigen::Vector2d::Zero(), local, options, nullptr, alternatives);
   }
 };
 
@@ -548,10 +552,8 @@ TEST(TranslationTest, AlternativeHeadingsRecoverAYawOutsideTheRefinementRange) {
                                               std::nan("")};
     int within_1m[2] = {0, 0};
     for (const bool use : {false, true}) {
-      StatusOr<TranslationEstimate> est = EstimateTranslation(
-          c->s.scene.render.photo, c->prob, c->s.scene.camera, wrong_r, 1.6,
-          Eigen::Vector2d::Zero(), c->local, TranslationOptions{}, nullptr,
-          use ? std::span<const double>(alternatives) : std::span<const double>());
+      StatusOr<TranslationEstimate> est = c->Run(
+          {}, &wrong_r, use ? std::span<const double>(alternatives) : std::span<const double>());
       ASSERT_TRUE(est.ok()) << est.status().ToString();
       EXPECT_EQ(est->counters.at("headingHypotheses"), use ? 3.0 : 1.0);
       const double error = (est->position - c->truth).norm();
@@ -577,9 +579,7 @@ TEST(TranslationTest, DroppedAlternativeHeadingsChangeNothing) {
   StatusOr<TrueRotationCase> c = MakeTrueRotationCase(100);
   ASSERT_TRUE(c.ok()) << c.status().ToString();
   const auto run = [&](std::vector<double> alternatives) {
-    return EstimateTranslation(c->s.scene.render.photo, c->prob, c->s.scene.camera,
-                               c->s.scene.truth.world_from_cam, 1.6, Eigen::Vector2d::Zero(),
-                               c->local, TranslationOptions{}, nullptr, alternatives);
+    return c->Run({}, nullptr, alternatives);
   };
   StatusOr<TranslationEstimate> none = run({});
   StatusOr<TranslationEstimate> dropped =
