@@ -409,13 +409,39 @@ void FacadeIndex::CastColumns(const Eigen::Vector2d& origin, const Eigen::Vector
   }
   // Pass 2, near to far. A column whose nearest hit is closer than every façade still to come
   // and whose top no remaining façade can raise is closed for good (skipped by `next_open`);
-  // a single façade is skipped on a column by the same test with its own height.
-  std::sort(candidates.begin(), candidates.end(),
-            [](const Candidate& p, const Candidate& q) { return p.z_lo < q.z_lo; });
-  std::vector<double> remaining_max_height(candidates.size() + 1, -kInfinity);
-  for (size_t i = candidates.size(); i-- > 0;) {
-    remaining_max_height[i] =
-        std::max(remaining_max_height[i + 1], segments_[candidates[i].id].height_m);
+  // a single façade is skipped on a column by the same test with its own height. Once every
+  // column is closed the façades left cannot change anything, so the candidates are ordered
+  // lazily: dealt into depth buckets (a counting sort, linear), each bucket sorted only when
+  // reached. With the pre-screen's sparse columns most buckets are never sorted: a full sort
+  // had been 40 % of this function (Heidelberg, the scenes with the slowest scoring).
+  const size_t num_candidates = candidates.size();
+  double z_hi = 0.0;
+  for (const Candidate& cand : candidates) z_hi = std::max(z_hi, cand.z_lo);
+  const size_t num_buckets = std::clamp<size_t>(num_candidates / 4, 1, 1024);
+  // Bucket of a depth bound: monotone in z_lo (non-positive ones share the first bucket), so
+  // buckets in order, each sorted, visit the candidates in increasing z_lo.
+  const double inv_width = z_hi > 0.0 ? static_cast<double>(num_buckets) / z_hi : 0.0;
+  const auto bucket_of = [&](double z_lo) {
+    if (!(z_lo > 0.0)) return size_t{0};
+    return std::min(num_buckets - 1, static_cast<size_t>(z_lo * inv_width));
+  };
+  std::vector<uint32_t> bucket_begin(num_buckets + 1, 0);
+  // Tallest façade from each bucket on: bounds what the candidates still to come can raise a
+  // top to (a candidate's own bucket included, so it bounds the ones after it in the bucket).
+  std::vector<double> remaining_max_height(num_buckets + 1, -kInfinity);
+  for (const Candidate& cand : candidates) {
+    const size_t b = bucket_of(cand.z_lo);
+    ++bucket_begin[b + 1];
+    remaining_max_height[b] = std::max(remaining_max_height[b], segments_[cand.id].height_m);
+  }
+  for (size_t b = num_buckets; b-- > 0;) {
+    remaining_max_height[b] = std::max(remaining_max_height[b], remaining_max_height[b + 1]);
+  }
+  for (size_t b = 0; b < num_buckets; ++b) bucket_begin[b + 1] += bucket_begin[b];
+  std::vector<Candidate> ordered(num_candidates);
+  {
+    std::vector<uint32_t> fill(bucket_begin.begin(), bucket_begin.end() - 1);
+    for (const Candidate& cand : candidates) ordered[fill[bucket_of(cand.z_lo)]++] = cand;
   }
   std::vector<uint32_t> next_open(n + 1);
   for (size_t k = 0; k <= n; ++k) next_open[k] = static_cast<uint32_t>(k);
@@ -437,33 +463,39 @@ void FacadeIndex::CastColumns(const Eigen::Vector2d& origin, const Eigen::Vector
   };
   // Hot per-column state kept compact (ColumnCast is large); copied out at the end.
   std::vector<double> top(n, -kInfinity);
-  for (size_t i = 0; i < candidates.size(); ++i) {
-    const Candidate& cand = candidates[i];
-    const Segment& s = segments_[cand.id];
-    const bool can_skip = cand.z_lo > 0.0;
-    for (uint32_t k = find_open(cand.k0); k <= cand.k1 && k < n; k = find_open(k + 1)) {
-      const Near& nk = near[k];
-      if (can_skip && nk.id != kNoFacade && nk.t < cand.z_lo) {
-        if (bound(remaining_max_height[i], cand.z_lo, k) <= top[k]) {
-          next_open[k] = k + 1;  // closed: nothing further can change this column
-          continue;
+  for (size_t b = 0; b < num_buckets && find_open(0) < n; ++b) {
+    const auto first = ordered.begin() + bucket_begin[b];
+    const auto last = ordered.begin() + bucket_begin[b + 1];
+    std::sort(first, last, [](const Candidate& p, const Candidate& q) { return p.z_lo < q.z_lo; });
+    const double max_height_to_come = remaining_max_height[b];
+    for (auto it = first; it != last; ++it) {
+      const Candidate& cand = *it;
+      const Segment& s = segments_[cand.id];
+      const bool can_skip = cand.z_lo > 0.0;
+      for (uint32_t k = find_open(cand.k0); k <= cand.k1 && k < n; k = find_open(k + 1)) {
+        const Near& nk = near[k];
+        if (can_skip && nk.id != kNoFacade && nk.t < cand.z_lo) {
+          if (bound(max_height_to_come, cand.z_lo, k) <= top[k]) {
+            next_open[k] = k + 1;  // closed: nothing further can change this column
+            continue;
+          }
+          if (bound(s.height_m, cand.z_lo, k) <= top[k]) continue;
         }
-        if (bound(s.height_m, cand.z_lo, k) <= top[k]) continue;
-      }
-      double t = 0.0;
-      bool front_facing = false;
-      if (!IntersectRaySegment(origin, dirs[k], s.a, s.b, &t, &front_facing)) continue;
-      if (t < 0.0 || t > t_max[k]) continue;
-      ColumnCast& col = (*out)[k];
-      ++col.num_hits;
-      if (nk.id == kNoFacade || Before(t, front_facing, cand.id, nk.t, nk.front, nk.id)) {
-        near[k] = {cand.id, t, front_facing};
-      }
-      const double tan = (s.height_m - c) / t;
-      if (tan > top[k]) {
-        top[k] = tan;
-        col.top_t = t;
-        col.top_facade = cand.id;
+        double t = 0.0;
+        bool front_facing = false;
+        if (!IntersectRaySegment(origin, dirs[k], s.a, s.b, &t, &front_facing)) continue;
+        if (t < 0.0 || t > t_max[k]) continue;
+        ColumnCast& col = (*out)[k];
+        ++col.num_hits;
+        if (nk.id == kNoFacade || Before(t, front_facing, cand.id, nk.t, nk.front, nk.id)) {
+          near[k] = {cand.id, t, front_facing};
+        }
+        const double tan = (s.height_m - c) / t;
+        if (tan > top[k]) {
+          top[k] = tan;
+          col.top_t = t;
+          col.top_facade = cand.id;
+        }
       }
     }
   }

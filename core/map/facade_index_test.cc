@@ -426,7 +426,8 @@ TEST_P(FacadeIndexExactness, CastColumnsEqualsCastColumn) {
     if (camera % 4 == 3) right = -right;                       // mirrored basis
     if (camera % 6 == 5) right = 1.3 * right + 0.2 * forward;  // skewed, longer
     if (camera % 8 == 7) forward *= 2.5;                       // non-unit: t is not depth
-    const int width = camera % 3 == 0 ? 1024 : 97;
+    // 16 columns: the pre-screen's sparse columns, which close before most façades are reached.
+    const int width = camera % 3 == 0 ? 1024 : (camera % 3 == 1 ? 97 : 16);
     const double fx = 200.0 + 800.0 * unit(rng);
     std::vector<double> slopes;
     for (int u = 0; u < width; ++u) slopes.push_back((u - (width - 1) / 2.0) / fx);
