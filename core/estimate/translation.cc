@@ -56,6 +56,39 @@ std::vector<Scored> BestDistinct(std::vector<Scored> all, int count, double dist
   return out;
 }
 
+void SortByColumnsAndCorners(std::vector<TranslationHypothesis>* hypotheses) {
+  std::sort(hypotheses->begin(), hypotheses->end(),
+            [](const TranslationHypothesis& a, const TranslationHypothesis& b) {
+              return std::tie(a.column1, a.column2, a.corner1, a.corner2) <
+                     std::tie(b.column1, b.column2, b.corner1, b.corner2);
+            });
+}
+
+// Keeps one hypothesis per cell_m square of positions, the one whose column pair is strongest
+// (`strength_of` per image column), and returns the rest in the (columns, corners) order they
+// are deduplicated in.
+void MergeNearbyHypotheses(double cell_m, const std::vector<double>& strength_of,
+                           std::vector<TranslationHypothesis>* hypotheses) {
+  const auto cell = [cell_m](const TranslationHypothesis& h) {
+    return std::make_pair(static_cast<int64_t>(std::floor(h.position.x() / cell_m)),
+                          static_cast<int64_t>(std::floor(h.position.y() / cell_m)));
+  };
+  const auto strength = [&](const TranslationHypothesis& h) {
+    return strength_of[h.column1] + strength_of[h.column2];
+  };
+  std::stable_sort(hypotheses->begin(), hypotheses->end(),
+                   [&](const TranslationHypothesis& a, const TranslationHypothesis& b) {
+                     const auto ca = cell(a);
+                     const auto cb = cell(b);
+                     return ca != cb ? ca < cb : strength(a) > strength(b);
+                   });
+  hypotheses->erase(std::unique(hypotheses->begin(), hypotheses->end(),
+                                [&](const TranslationHypothesis& a,
+                                    const TranslationHypothesis& b) { return cell(a) == cell(b); }),
+                    hypotheses->end());
+  SortByColumnsAndCorners(hypotheses);
+}
+
 }  // namespace
 
 bool TranslationOptions::IsValid(std::string* error) const {
@@ -73,6 +106,9 @@ bool TranslationOptions::IsValid(std::string* error) const {
   }
   if (coarse_stride < 1 || coarse_stride > 32) return fail("coarse_stride in [1, 32]");
   if (max_screened < 1) return fail("max_screened must be >= 1");
+  if (!(hypothesis_merge_m >= 0.0 && hypothesis_merge_m <= 5.0)) {
+    return fail("hypothesis_merge_m in [0, 5]");
+  }
   if (!(grid_spacing_m == 0.0 || (grid_spacing_m >= 0.25 && grid_spacing_m <= 50.0)) ||
       grid_keep < 1) {
     return fail("grid_spacing_m is 0 (off) or in [0.25, 50], grid_keep >= 1");
@@ -245,6 +281,7 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   std::vector<std::vector<TranslationHypothesis>> hypotheses_by_heading(headings.size());
   HypothesisStats stats;
   double total_hypotheses = 0.0;
+  double merged_hypotheses = 0.0;  // MergeNearbyHypotheses' drops, over the headings
   for (size_t hi = 0; hi < headings.size(); ++hi) {
     std::vector<TranslationHypothesis>& hypotheses = hypotheses_by_heading[hi];
     if (evidence->columns.size() >= 2) {
@@ -256,11 +293,7 @@ StatusOr<TranslationEstimate> EstimateTranslation(
       }
     }
     // The same (columns, corners) from several starts is one hypothesis.
-    std::sort(hypotheses.begin(), hypotheses.end(),
-              [](const TranslationHypothesis& a, const TranslationHypothesis& b) {
-                return std::tie(a.column1, a.column2, a.corner1, a.corner2) <
-                       std::tie(b.column1, b.column2, b.corner1, b.corner2);
-              });
+    SortByColumnsAndCorners(&hypotheses);
     hypotheses.erase(
         std::unique(hypotheses.begin(), hypotheses.end(),
                     [](const TranslationHypothesis& a, const TranslationHypothesis& b) {
@@ -268,6 +301,11 @@ StatusOr<TranslationEstimate> EstimateTranslation(
                              a.corner1 == b.corner1 && a.corner2 == b.corner2;
                     }),
         hypotheses.end());
+    if (options.hypothesis_merge_m > 0.0) {
+      const size_t before = hypotheses.size();
+      MergeNearbyHypotheses(options.hypothesis_merge_m, strength_of, &hypotheses);
+      merged_hypotheses += static_cast<double>(before - hypotheses.size());
+    }
     total_hypotheses += static_cast<double>(hypotheses.size());
     if (static_cast<int>(hypotheses.size()) > options.max_screened) {
       // Keep the hypotheses whose columns are the strongest edges.
@@ -285,6 +323,7 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   est.counters["rejectedInsideBuilding"] = stats.inside_building;
   est.counters["rejectedOccluded"] = stats.occluded;
   est.counters["translationHypotheses"] = total_hypotheses;
+  est.counters["mergedHypotheses"] = merged_hypotheses;
   est.timings_ms.emplace_back("hypotheses", MsSince(start));
 
   // 4. Screening on coarse columns; the starts compete too (a photo the corners do not explain

@@ -74,6 +74,16 @@ struct TranslationOptions {
   // Screening: every hypothesis on every coarse_stride-th scored column.
   int coarse_stride = 4;
   int max_screened = 8000;  // per heading: hypotheses beyond this (weakest column pairs) dropped
+  // Eq. 9 hypotheses of one heading in the same hypothesis_merge_m square are one: the one with
+  // the strongest column pair stays. Why: where a photo has many candidate columns and corners,
+  // tens of thousands of pairs solve to positions centimetres apart (one wall's corners against
+  // neighbouring columns), each costing a pre-screen; the refinement (refine_step_m) moves
+  // farther than this anyway. 0.25 m on the 400 validation renders (citypose-eval-translation):
+  // the same answers within a few centimetres but one (Heidelberg, 9.9 m kept -> 5.6 m
+  // localized), at the true rotation and in Localize() the same shares within 1 / 2 / 4 m, 40-50 %
+  // fewer hypotheses in the scenes with the most, and the scoring stage's p95 in Heidelberg
+  // about halved (the table in README.md). 0: off.
+  double hypothesis_merge_m = 0.25;
   // Above prescreen_keep hypotheses, all are first scored on every prescreen_stride-th scored
   // column and only the prescreen_keep most likely go on to the screening: bounds the stage's
   // p95 (a photo with many corners and columns yields thousands of hypotheses).

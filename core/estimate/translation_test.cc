@@ -404,6 +404,40 @@ TEST(TranslationTest, RecoversSeededPosesWithTheTrueRotation) {
   EXPECT_GE(localized, kScenes / 2);
 }
 
+// Merging the eq. 9 hypotheses that solve to nearly the same place (hypothesis_merge_m) leaves
+// fewer to screen and the same answers: the refinement moves farther than the merge square.
+TEST(TranslationTest, MergedHypothesesKeepTheAnswers) {
+  constexpr int kScenes = 8;
+  double merged = 0.0;
+  for (int k = 0; k < kScenes; ++k) {
+    StatusOr<TrueRotationCase> c = MakeTrueRotationCase(100 + k);
+    ASSERT_TRUE(c.ok()) << c.status().ToString();
+    TranslationOptions off;
+    off.hypothesis_merge_m = 0.0;
+    StatusOr<TranslationEstimate> all = c->Run(off);
+    StatusOr<TranslationEstimate> fewer = c->Run({});
+    ASSERT_TRUE(all.ok() && fewer.ok());
+    EXPECT_EQ(all->counters.at("mergedHypotheses"), 0.0);
+    EXPECT_EQ(fewer->counters.at("translationHypotheses") + fewer->counters.at("mergedHypotheses"),
+              all->counters.at("translationHypotheses"))
+        << "scene " << k;
+    merged += fewer->counters.at("mergedHypotheses");
+    const double error_all = (all->position - c->truth).norm();
+    const double error_fewer = (fewer->position - c->truth).norm();
+    // Within a few nats and centimetres (measured: at most 4 nats and 3 cm; merging 5 m
+    // squares loses up to 2600 nats and 28 cm on these scenes).
+    EXPECT_GT(fewer->log_likelihood, all->log_likelihood - 10.0) << "scene " << k;
+    EXPECT_LT(error_fewer, error_all + 0.05) << "scene " << k;
+    EXPECT_EQ(fewer->localized, all->localized) << "scene " << k;
+  }
+  EXPECT_GT(merged, 0.0);
+  TranslationOptions negative;
+  negative.hypothesis_merge_m = -0.1;
+  std::string why;
+  EXPECT_FALSE(negative.IsValid(&why));
+  EXPECT_NE(why.find("hypothesis_merge_m"), std::string::npos) << why;
+}
+
 // The grid starts alone find the place: with every eq. 9 solution rejected (no corner can be
 // a kilometre deep) and no circle starts, without the grid only the sensor position is scored.
 TEST(TranslationTest, GridStartsFindThePoseWithoutCornerHypotheses) {
