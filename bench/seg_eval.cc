@@ -1,7 +1,9 @@
 // citypose-eval-seg: scores the segmenters on the LabelMeFacade val split (never used for
 // training) and prints tables: per-class IoU and pixel accuracy per backend, façade-vs-rest IoU
 // of p(façade) > 0.5 (the decision eq. 10 effectively makes), median time per 1024x768 photo on
-// one core, and a reliability table of p(façade) (eq. 10 uses log p, so calibration matters).
+// one core, a reliability table of p(façade) (eq. 10 uses log p, so calibration matters), and
+// the sky errors by their distance from the labelled sky boundary (how much of the sky IoU's gap
+// lies within a few pixels of hand-drawn polygon edges, and how much is whole regions).
 //
 //   citypose-eval-seg [--data DIR] [--model FILE] [--enet-model FILE] [--backends patch,enet]
 //                     [--limit N] [--enet-limit N] [--timing-runs N] [--per-photo CSV]
@@ -40,6 +42,9 @@ namespace citypose {
 namespace {
 
 constexpr int kBins = 10;
+// Upper edges of the distance bands (pixels) of the sky error table; the last band is open.
+constexpr std::array<double, 5> kSkyBandEdges = {2.0, 4.0, 8.0, 16.0, 32.0};
+constexpr int kSkyBands = static_cast<int>(kSkyBandEdges.size()) + 1;
 
 struct Evaluation {
   std::string name;
@@ -54,6 +59,12 @@ struct Evaluation {
   std::vector<double> times_ms;      // wall clock at 1024x768
   std::vector<double> cpu_times_ms;  // process CPU time: what one free core would take
   std::string working;
+  // Sky errors by their distance (label pixels) from the labelled sky boundary: a trimap
+  // analysis. LabelMeFacade's polygons are hand-drawn, so errors along the boundary are partly
+  // the labels'; errors far from it are whole regions taken for the wrong class.
+  std::array<int64_t, kSkyBands> false_sky_by_band{};
+  std::array<int64_t, kSkyBands> missed_sky_by_band{};
+  int64_t sky_tp = 0;
 };
 
 // Returns the photo's own confusion, which `eval` also accumulates.
@@ -67,6 +78,32 @@ SegmentationConfusion Score(const SegmentationResult& result, const cv::Mat& tru
     eval->window_tp += cv::countNonZero(is_window & said_window);
     eval->window_fp += cv::countNonZero(~is_window & said_window);
     eval->window_fn += cv::countNonZero(is_window & ~said_window);
+  }
+  {
+    const uint8_t sky = static_cast<uint8_t>(SegClass::kSky);
+    const cv::Mat truth_sky = truth == sky;
+    const cv::Mat said_sky = labels == sky;
+    // Distance of each pixel to the nearest pixel of the other side of the labelled boundary.
+    cv::Mat inside, outside;
+    cv::distanceTransform(truth_sky, inside, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+    cv::distanceTransform(~truth_sky, outside, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+    for (int y = 0; y < truth.rows; ++y) {
+      const uint8_t* t = truth_sky.ptr<uint8_t>(y);
+      const uint8_t* l = said_sky.ptr<uint8_t>(y);
+      const float* din = inside.ptr<float>(y);
+      const float* dout = outside.ptr<float>(y);
+      for (int x = 0; x < truth.cols; ++x) {
+        if ((t[x] != 0) == (l[x] != 0)) {
+          eval->sky_tp += t[x] != 0;
+          continue;
+        }
+        const double d = t[x] != 0 ? din[x] : dout[x];
+        const int band =
+            static_cast<int>(std::lower_bound(kSkyBandEdges.begin(), kSkyBandEdges.end(), d) -
+                             kSkyBandEdges.begin());
+        ++(t[x] != 0 ? eval->missed_sky_by_band : eval->false_sky_by_band)[band];
+      }
+    }
   }
   SegmentationConfusion photo;
   photo.Add(truth, labels);
@@ -341,6 +378,41 @@ int main(int argc, char** argv) {
                     static_cast<double>(e.confusion.count(t, p)) / static_cast<double>(row));
       }
       std::printf("\n");
+    }
+  }
+  for (const Evaluation& e : evals) {
+    int64_t errors = 0;
+    for (int b = 0; b < kSkyBands; ++b) errors += e.false_sky_by_band[b] + e.missed_sky_by_band[b];
+    std::printf(
+        "\nSky errors by distance from the labelled sky boundary, %s (label pixels; the IoU\n"
+        "column counts the errors up to that distance as right: how much of the gap lies on\n"
+        "the boundary, where hand-drawn polygons are not exact either)\n",
+        e.name.c_str());
+    std::printf("%-12s %12s %12s %10s %12s\n", "distance px", "false sky", "missed sky",
+                "of errors", "sky IoU");
+    std::printf("%-12s %12s %12s %10s %12.3f\n", "(plain IoU)", "", "", "",
+                errors + e.sky_tp > 0
+                    ? static_cast<double>(e.sky_tp) / static_cast<double>(e.sky_tp + errors)
+                    : std::nan(""));
+    int64_t forgiven = 0;
+    for (int b = 0; b < kSkyBands; ++b) {
+      const int64_t band = e.false_sky_by_band[b] + e.missed_sky_by_band[b];
+      char label[24];
+      if (b < static_cast<int>(kSkyBandEdges.size())) {
+        std::snprintf(label, sizeof(label), "<= %.0f", kSkyBandEdges[b]);
+      } else {
+        std::snprintf(label, sizeof(label), "> %.0f", kSkyBandEdges.back());
+      }
+      // The IoU with the errors of this band and the nearer ones forgiven.
+      forgiven += band;
+      const double tp = static_cast<double>(e.sky_tp);
+      const double rest = static_cast<double>(errors - forgiven);
+      std::printf(
+          "%-12s %12lld %12lld %9.1f %% %12.3f\n", label,
+          static_cast<long long>(e.false_sky_by_band[b]),
+          static_cast<long long>(e.missed_sky_by_band[b]),
+          errors == 0 ? 0.0 : 100.0 * static_cast<double>(band) / static_cast<double>(errors),
+          tp + rest > 0.0 ? tp / (tp + rest) : std::nan(""));
     }
   }
   for (const Evaluation& e : evals) {
