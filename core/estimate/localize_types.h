@@ -36,7 +36,10 @@ enum class EstimateMode {
 };
 
 enum class LocalizeStatus {
-  kLocalized,        // position and rotation corrected
+  // Position and rotation corrected: the position fully, or, where the photo shows one façade
+  // and pins only the distance to it, across that façade (the covariance's long axis, along
+  // it, is then the fix's own sigma; counter ridgeCorrection = 1).
+  kLocalized,
   kOrientationOnly,  // rotation corrected, sensor position kept
   kSensorOnly,       // nothing could be improved; the sensor pose is returned
 };

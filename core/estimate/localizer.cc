@@ -301,6 +301,15 @@ StatusOr<LocalizeResult> Localize(const LocalizeQuery& query, const CityMap& map
     result.position = result.most_likely->position;
     result.world_from_cam = translation->world_from_cam;
     result.position_covariance = translation->position_covariance;
+  } else if (translation->ridge.applies) {
+    // Unsure of the place, sure of the distance across the one façade in view: the position
+    // is corrected across it only (its covariance keeps the fix's sigma along it), and the
+    // rotation stays the orientation stage's (the yaw was refined at a place not trusted).
+    result.status = LocalizeStatus::kLocalized;
+    const Eigen::Vector2d& p = translation->ridge.position;
+    const Wgs84Point corrected = local->frame.Wgs84FromEnu({p.x(), p.y(), 0.0});
+    result.position = LatLon{corrected.lat, corrected.lon};
+    result.position_covariance = translation->ridge.covariance;
   }
   return result;
 }

@@ -21,6 +21,22 @@ bool PositionUncertaintyCalibration::IsValid(std::string* error) const {
   return true;
 }
 
+bool RidgeCorrectionOptions::IsValid(std::string* error) const {
+  if (!(min_confidence >= 0.0 && min_confidence <= 1.0)) {
+    if (error != nullptr) *error = "ridge min_confidence must be in [0, 1]";
+    return false;
+  }
+  if (!(min_anisotropy >= 1.0 && std::isfinite(min_anisotropy))) {
+    if (error != nullptr) *error = "ridge min_anisotropy must be >= 1 and finite";
+    return false;
+  }
+  if (!(min_information_ratio >= 0.0 && std::isfinite(min_information_ratio))) {
+    if (error != nullptr) *error = "ridge min_information_ratio must be >= 0 and finite";
+    return false;
+  }
+  return true;
+}
+
 Eigen::Matrix2d CurvatureFromStencil(const LikelihoodStencil& samples, double h) {
   if (!(h > 0.0 && std::isfinite(h)) || !std::isfinite(samples[1][1])) {
     return Eigen::Matrix2d::Zero();
@@ -70,6 +86,38 @@ ErrorEllipse EllipseFromCovariance(const Eigen::Matrix2d& covariance) {
   e.major_axis_heading_deg =
       std::fmod(std::atan2(axis.x(), axis.y()) * 180.0 / std::numbers::pi + 360.0, 180.0);
   return e;
+}
+
+RidgeCorrection CorrectAcrossRidge(const Eigen::Vector2d& sensor_position,
+                                   const Eigen::Vector2d& most_likely,
+                                   const Eigen::Matrix2d& curvature, double sensor_accuracy_m,
+                                   const PositionUncertaintyCalibration& calibration,
+                                   const RidgeCorrectionOptions& options) {
+  RidgeCorrection out;
+  out.position = sensor_position;
+  if (!options.enabled || !sensor_position.allFinite() || !most_likely.allFinite() ||
+      !curvature.allFinite() || !(sensor_accuracy_m > 0.0 && std::isfinite(sensor_accuracy_m)) ||
+      !(calibration.temperature > 0.0)) {
+    return out;
+  }
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(0.5 * (curvature + curvature.transpose()));
+  const double strong = eig.eigenvalues()(1);  // ascending
+  const double weak = std::max(eig.eigenvalues()(0), 0.0);
+  const double fix_information = 1.0 / (sensor_accuracy_m * sensor_accuracy_m);
+  const double across_information = strong / calibration.temperature;
+  if (!(strong > 0.0) || strong < options.min_anisotropy * weak ||
+      across_information < options.min_information_ratio * fix_information) {
+    return out;
+  }
+  out.applies = true;
+  out.across = eig.eigenvectors().col(1).normalized();
+  const Eigen::Vector2d along(-out.across.y(), out.across.x());
+  out.position = sensor_position + out.across.dot(most_likely - sensor_position) * out.across;
+  const double floor2 = calibration.floor_m * calibration.floor_m;
+  out.covariance = (1.0 / (across_information + fix_information) + floor2) * out.across *
+                       out.across.transpose() +
+                   (sensor_accuracy_m * sensor_accuracy_m + floor2) * along * along.transpose();
+  return out;
 }
 
 double MahalanobisSquared(const Eigen::Vector2d& error, const Eigen::Matrix2d& covariance) {

@@ -66,6 +66,54 @@ struct ErrorEllipse {
 };
 ErrorEllipse EllipseFromCovariance(const Eigen::Matrix2d& covariance);
 
+// Where the translation stage is unsure of the place, eq. 10 may still pin one direction: with
+// one façade filling the view the distance to it is determined and the position along it is
+// not (a ridge of the likelihood; the runner-up a few metres along the wall scores as well, so
+// the confidence stays low). The photo then still corrects the sensor position across the
+// ridge: the sensor position moves to the most likely one along -H's best-determined direction
+// only and keeps its own coordinate along the other. Chosen on the 350 fitting renders (patch
+// classifier, citypose-eval): of their answers that had kept the sensor position, 14 are
+// corrected, none worse than the sensor, within 1 / 2 / 4 m 70.6 / 83.1 / 88.3 -> 70.9 / 84.0 /
+// 89.1 %; the 400 validation renders and the evaluation sets are in README.md.
+struct RidgeCorrectionOptions {
+  bool enabled = true;
+  // Below this confidence (translation_confidence.h) the most likely position is too often a
+  // wrong place altogether, and moving across its ridge moves away from the truth: replayed on
+  // the 350 fitting renders' eval.csv, at 0.1 one answer came out worse than the sensor by
+  // more than 1 m (three with min_anisotropy 5), at 0.2 none.
+  double min_confidence = 0.2;
+  // -H's larger eigenvalue over its smaller: a ridge, not a peak (a peak that is unsure is a
+  // wrong place as often as a right one, and correcting it fully is the gate's decision). 5
+  // corrected 19 fitting renders for the same shares within 1 / 2 / 4 m as 10's 14.
+  double min_anisotropy = 10.0;
+  // And the larger, tempered (PositionUncertaintyCalibration::temperature), over the fix's
+  // information 1 / accuracy^2: the photo must pin that direction far better than the fix
+  // (10: to a third of the fix's sigma or better).
+  double min_information_ratio = 10.0;
+
+  bool IsValid(std::string* error) const;
+};
+
+struct RidgeCorrection {
+  bool applies = false;
+  Eigen::Vector2d position = Eigen::Vector2d::Zero();  // ENU; the sensor's when !applies
+  // Unit direction (east, north) the position was corrected along: across the ridge.
+  Eigen::Vector2d across = Eigen::Vector2d::Zero();
+  // Across: the likelihood's information with the fix's; along: the fix's alone; plus the
+  // floor (m^2, ENU).
+  Eigen::Matrix2d covariance = Eigen::Matrix2d::Identity();
+};
+
+// The correction above from the sensor position, the most likely position, -H there
+// (`curvature`, nats per m^2) and the fix's accuracy; applies = false (the sensor position)
+// when -H is not a ridge as the options say, or an input is not finite. The confidence is the
+// caller's to check.
+RidgeCorrection CorrectAcrossRidge(const Eigen::Vector2d& sensor_position,
+                                   const Eigen::Vector2d& most_likely,
+                                   const Eigen::Matrix2d& curvature, double sensor_accuracy_m,
+                                   const PositionUncertaintyCalibration& calibration,
+                                   const RidgeCorrectionOptions& options);
+
 // e^T covariance^-1 e: chi-square with 2 degrees of freedom when the ellipse is right
 // (within the 1 / 2 / 3-sigma ellipse: 39.3 / 86.5 / 98.9 % of the errors).
 double MahalanobisSquared(const Eigen::Vector2d& error, const Eigen::Matrix2d& covariance);

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numbers>
 #include <string>
 
 namespace citypose {
@@ -129,6 +130,75 @@ TEST(PositionUncertaintyTest, MahalanobisDistance) {
   EXPECT_NEAR(MahalanobisSquared({2.0, 0.0}, cov), 1.0, 1e-12);
   EXPECT_NEAR(MahalanobisSquared({0.0, 2.0}, cov), 4.0, 1e-12);
   EXPECT_TRUE(std::isinf(MahalanobisSquared({1.0, 0.0}, Eigen::Matrix2d::Zero())));
+}
+
+// One wall along a 30-degree line (heading 30): eq. 10 pins the distance to it (across) and not
+// the position along it. The corrected position takes the most likely one's across coordinate
+// and keeps the sensor's along; its covariance is the fix's sigma along.
+TEST(PositionUncertaintyTest, RidgeCorrectionMovesAcrossTheRidgeOnly) {
+  const double a = 30.0 * std::numbers::pi / 180.0;
+  const Eigen::Vector2d along(std::sin(a), std::cos(a));  // (east, north)
+  const Eigen::Vector2d across(std::cos(a), -std::sin(a));
+  const Eigen::Matrix2d ridge =
+      5000.0 * across * across.transpose() + 20.0 * along * along.transpose();
+  PositionUncertaintyCalibration calibration;
+  calibration.temperature = 1000.0;
+  calibration.floor_m = 0.3;
+  const RidgeCorrectionOptions options;
+  const Eigen::Vector2d sensor(2.0, -1.0);
+  const Eigen::Vector2d most_likely = sensor + 3.0 * across + 8.0 * along;
+  const RidgeCorrection r =
+      CorrectAcrossRidge(sensor, most_likely, ridge, 10.0, calibration, options);
+  ASSERT_TRUE(r.applies);
+  EXPECT_NEAR(std::abs(r.across.dot(across)), 1.0, 1e-12);
+  EXPECT_NEAR((r.position - (sensor + 3.0 * across)).norm(), 0.0, 1e-9);
+  // Along: the fix's 10 m and the floor; across: 1 / (5000 / 1000 + 1 / 100) and the floor.
+  EXPECT_NEAR(along.dot(r.covariance * along), 100.0 + 0.09, 1e-9);
+  EXPECT_NEAR(across.dot(r.covariance * across), 1.0 / 5.01 + 0.09, 1e-9);
+  EXPECT_NEAR(along.dot(r.covariance * across), 0.0, 1e-9);
+
+  // A peak (both directions pinned) is the gate's decision, not a ridge.
+  const Eigen::Matrix2d peak =
+      5000.0 * across * across.transpose() + 2000.0 * along * along.transpose();
+  EXPECT_FALSE(CorrectAcrossRidge(sensor, most_likely, peak, 10.0, calibration, options).applies);
+  // A ridge the photo pins less than 10x better than the fix: 50 / 1000 < 10 / 10^2.
+  const Eigen::Matrix2d faint = 50.0 * across * across.transpose();
+  const RidgeCorrection none =
+      CorrectAcrossRidge(sensor, most_likely, faint, 10.0, calibration, options);
+  EXPECT_FALSE(none.applies);
+  EXPECT_EQ(none.position, sensor);
+  // ... but enough for a fix that claims 50 m.
+  EXPECT_TRUE(CorrectAcrossRidge(sensor, most_likely, faint, 50.0, calibration, options).applies);
+  // Off, or inputs that are not finite: the sensor position.
+  RidgeCorrectionOptions off;
+  off.enabled = false;
+  EXPECT_FALSE(CorrectAcrossRidge(sensor, most_likely, ridge, 10.0, calibration, off).applies);
+  Eigen::Matrix2d nan = ridge;
+  nan(0, 1) = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_FALSE(CorrectAcrossRidge(sensor, most_likely, nan, 10.0, calibration, options).applies);
+  EXPECT_FALSE(CorrectAcrossRidge(sensor, most_likely, ridge, 0.0, calibration, options).applies);
+  EXPECT_FALSE(CorrectAcrossRidge(sensor, Eigen::Vector2d(std::nan(""), 0.0), ridge, 10.0,
+                                  calibration, options)
+                   .applies);
+  // A saddle's negative curvature counts as no information, not as a sharper ridge.
+  const Eigen::Matrix2d saddle =
+      5000.0 * across * across.transpose() - 900.0 * along * along.transpose();
+  EXPECT_TRUE(CorrectAcrossRidge(sensor, most_likely, saddle, 10.0, calibration, options).applies);
+}
+
+TEST(PositionUncertaintyTest, RidgeOptionsChecks) {
+  std::string why;
+  EXPECT_TRUE(RidgeCorrectionOptions{}.IsValid(&why)) << why;
+  RidgeCorrectionOptions o;
+  o.min_confidence = 1.5;
+  EXPECT_FALSE(o.IsValid(&why));
+  o = {};
+  o.min_anisotropy = 0.5;
+  EXPECT_FALSE(o.IsValid(&why));
+  o = {};
+  o.min_information_ratio = std::numeric_limits<double>::infinity();
+  EXPECT_FALSE(o.IsValid(&why));
+  EXPECT_NE(why.find("min_information_ratio"), std::string::npos) << why;
 }
 
 TEST(PositionUncertaintyTest, CalibrationChecks) {

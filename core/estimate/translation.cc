@@ -150,6 +150,7 @@ bool TranslationOptions::IsValid(std::string* error) const {
     return fail("uncertainty_step_m in (0, 5]");
   }
   if (!uncertainty.IsValid(error)) return false;
+  if (!ridge.IsValid(error)) return false;
   return true;
 }
 
@@ -670,11 +671,22 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   est.counters["gainOverSensorPerColumn"] = features.gain_over_sensor_per_column;
   est.confidence = options.confidence.Confidence(features);
   est.localized = options.confidence.Localizes(features);
+  if (!est.localized && est.confidence >= options.ridge.min_confidence) {
+    est.ridge = CorrectAcrossRidge(sensor_position, est.position, est.curvature,
+                                   options.sensor_accuracy_m, options.uncertainty, options.ridge);
+  }
+  est.counters["ridgeCorrection"] = est.ridge.applies ? 1.0 : 0.0;
+  char ridge_text[96];
+  std::snprintf(ridge_text, sizeof(ridge_text),
+                "unsure of the place, sensor position corrected %.1f m across one façade",
+                (est.ridge.position - sensor_position).norm());
   char buffer[256];
   std::snprintf(buffer, sizeof(buffer),
                 "translation %s: %.1f m from the sensor, yaw %+.2f deg, tilt %+.2f/%+.2f deg, "
                 "confidence %.2f",
-                est.localized ? "found" : "unsure, sensor position kept",
+                est.localized       ? "found"
+                : est.ridge.applies ? ridge_text
+                                    : "unsure, sensor position kept",
                 features.offset_from_sensor_m, RadToDeg(est.yaw_correction_rad),
                 RadToDeg(est.pitch_correction_rad), RadToDeg(est.roll_correction_rad),
                 est.confidence);

@@ -163,6 +163,9 @@ struct TranslationOptions {
   // p(façade) source, like the confidence's.
   double uncertainty_step_m = 1.0;
   PositionUncertaintyCalibration uncertainty;
+  // Unsure answers on a ridge of eq. 10 still correct the sensor position across it
+  // (position_uncertainty.h): TranslationEstimate::ridge.
+  RidgeCorrectionOptions ridge;
 
   bool IsValid(std::string* error) const;
 };
@@ -187,6 +190,9 @@ struct TranslationEstimate {
   // covariance of `position` it gives (m^2); sensor_accuracy_m^2 I when nothing was scored.
   Eigen::Matrix2d curvature = Eigen::Matrix2d::Zero();
   Eigen::Matrix2d position_covariance = Eigen::Matrix2d::Identity();
+  // When not localized: the sensor position corrected across a ridge of eq. 10, if the
+  // confidence is at least ridge.min_confidence and -H is one (CorrectAcrossRidge).
+  RidgeCorrection ridge;
   std::string message;
   std::vector<std::pair<std::string, double>> timings_ms;
   std::map<std::string, double> counters;  // candidateColumns, cornerCandidates, hypotheses...

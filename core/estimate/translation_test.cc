@@ -658,7 +658,15 @@ TEST(TranslationTest, LocalizeRecoversSeededPosesWithTheEstimatedRotation) {
         RotationAngleBetweenDeg(result->world_from_cam, s.scene.truth.world_from_cam);
     if (result->status == LocalizeStatus::kLocalized) {
       ++localized;
-      EXPECT_LT(error, 1.5) << "scene " << k << " localized but wrong: " << result->message;
+      if (result->counters.at("ridgeCorrection") > 0.0) {
+        // Unsure of the place, corrected across the one façade it pins: nearer than the fix,
+        // and the fix's sigma left along the façade.
+        EXPECT_LT(error, s.view.sensor_position_error_m)
+            << "scene " << k << ": " << result->message;
+        EXPECT_GT(EllipseFromCovariance(result->position_covariance).semi_major_m, 5.0);
+      } else {
+        EXPECT_LT(error, 1.5) << "scene " << k << " localized but wrong: " << result->message;
+      }
       EXPECT_GT(result->counters.at("translationHypotheses"), 0.0);
     }
     if (error < 1.0 && rotation_error < 1.0) ++good;
