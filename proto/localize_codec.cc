@@ -513,6 +513,7 @@ std::string WriteLocalizeResponse(const LocalizeResult& result, const SensorPose
       {"rotationDeg",
        Round(RotationAngleBetweenDeg(sensor.world_from_cam, result.world_from_cam), 1e6)}};
   json quality = {{"status", LocalizeStatusName(result.status)},
+                  {"positionCorrection", PositionCorrectionName(result.position_correction)},
                   {"confidence", Round(std::clamp(result.confidence, 0.0, 1.0), 1e6)}};
   // -inf (nothing scored) is not representable in JSON: leave it out, which reads as 0.
   if (std::isfinite(result.log_likelihood)) {

@@ -308,6 +308,7 @@ TEST(LocalizeCodecTest, WritesTheResponseShape) {
   EXPECT_DOUBLE_EQ(body["correction"]["horizontalM"].get<double>(), 0.0);
   EXPECT_NEAR(body["correction"]["rotationDeg"].get<double>(), 3.0, 1e-5);
   EXPECT_EQ(body["quality"]["status"], "ORIENTATION_ONLY");
+  EXPECT_EQ(body["quality"]["positionCorrection"], "NOT_CORRECTED");
   EXPECT_FALSE(body["quality"].contains("logLikelihood"));  // -inf is not JSON
   EXPECT_EQ(body["quality"]["message"], "rotation from 12 vertical segments");
   EXPECT_DOUBLE_EQ(body["quality"]["horizontalAccuracyM"].get<double>(), 6.0);
@@ -320,6 +321,15 @@ TEST(LocalizeCodecTest, WritesTheResponseShape) {
   result.position_covariance = 9.0 * axis * axis.transpose() + Eigen::Matrix2d::Identity();
   json rounded = json::parse(WriteLocalizeResponse(result, sensor, extras));
   EXPECT_DOUBLE_EQ(rounded["quality"]["errorEllipse"]["majorAxisHeadingDeg"].get<double>(), 0.0);
+  // A LOCALIZED answer says how much of the position the photo corrected.
+  result.status = LocalizeStatus::kLocalized;
+  result.position_correction = PositionCorrection::kAcrossFacade;
+  rounded = json::parse(WriteLocalizeResponse(result, sensor, extras));
+  EXPECT_EQ(rounded["quality"]["status"], "LOCALIZED");
+  EXPECT_EQ(rounded["quality"]["positionCorrection"], "ACROSS_FACADE");
+  result.position_correction = PositionCorrection::kFull;
+  rounded = json::parse(WriteLocalizeResponse(result, sensor, extras));
+  EXPECT_EQ(rounded["quality"]["positionCorrection"], "FULL");
   // A covariance that is not finite claims nothing.
   result.position_covariance(0, 1) = std::nan("");
   rounded = json::parse(WriteLocalizeResponse(result, sensor, extras));

@@ -51,6 +51,7 @@ TEST(LocalizeProtoTest, EveryExampleParsesWithProtobuf) {
       v1::LocalizeResponse response;
       EXPECT_TRUE(ParsesAs(text, &response));
       EXPECT_EQ(response.quality().status(), v1::Quality::LOCALIZED);
+      EXPECT_EQ(response.quality().position_correction(), v1::Quality::FULL);
     } else if (name.starts_with("error")) {
       v1::ErrorResponse error;
       EXPECT_TRUE(ParsesAs(text, &error));
@@ -93,6 +94,7 @@ TEST(LocalizeProtoTest, WhatTheCodecWritesParsesWithProtobuf) {
   result.log_likelihood = -1234.5;
   result.confidence = 0.82;
   result.message = "localized";
+  result.position_correction = PositionCorrection::kAcrossFacade;
   result.position_covariance << 2.0, 0.6, 0.6, 0.5;
   result.timings_ms = {{"lines", 25.3}, {"scoring", 12.9}};
   result.counters = {{"lineSegments", 412}, {"hypotheses", 96}, {"verticalInliers", 14}};
@@ -105,6 +107,7 @@ TEST(LocalizeProtoTest, WhatTheCodecWritesParsesWithProtobuf) {
   v1::LocalizeResponse response;
   ASSERT_TRUE(ParsesAs(WriteLocalizeResponse(result, sensor, extras), &response));
   EXPECT_EQ(response.quality().status(), v1::Quality::LOCALIZED);
+  EXPECT_EQ(response.quality().position_correction(), v1::Quality::ACROSS_FACADE);
   EXPECT_DOUBLE_EQ(response.pose().latitude(), 47.00005);
   EXPECT_NEAR(response.pose().orientation().heading_deg(), 127.8, 1e-6);
   EXPECT_NEAR(response.sensor_pose().orientation().heading_deg(), 130.0, 1e-6);

@@ -95,9 +95,10 @@ struct EvalOptions {
 // so memory stays flat however many scenes there are.
 struct SceneOutcome {
   std::string name;
-  bool evaluated = false;  // loaded, covered by the map, and run through Localize
-  std::string status;      // LOCALIZED / ORIENTATION_ONLY / SENSOR_ONLY / ERROR / BAD_SCENE
-  std::string message;     // the estimator's message or the scene's error
+  bool evaluated = false;      // loaded, covered by the map, and run through Localize
+  std::string status;          // LOCALIZED / ORIENTATION_ONLY / SENSOR_ONLY / ERROR / BAD_SCENE
+  bool across_facade = false;  // LOCALIZED across one façade only (PositionCorrection)
+  std::string message;         // the estimator's message or the scene's error
   std::string map_name;
   int width = 0;
   int height = 0;
@@ -214,6 +215,7 @@ SceneOutcome EvaluateScene(const std::string& dir, const std::string& name, cons
     out.world_from_cam = scene->sensor.world_from_cam;
   } else {
     out.status = LocalizeStatusName(result->status);
+    out.across_facade = result->position_correction == PositionCorrection::kAcrossFacade;
     out.message = result->message + note;
     out.position = result->position;
     out.height_above_ground_m = result->height_above_ground_m;
@@ -503,7 +505,9 @@ int Run(int argc, char** argv) {
     std::vector<double> localized, right;
     std::vector<double> reported, actual;
     for (const SceneOutcome& o : outcomes) {
-      if (!o.evaluated || o.status != "LOCALIZED") continue;
+      // The ellipses calibrated on answers the photo pins in both directions; one corrected
+      // across a façade reports the fix's sigma along it.
+      if (!o.evaluated || o.status != "LOCALIZED" || o.across_facade) continue;
       if (!o.covariance.has_value()) continue;
       const double d2 = MahalanobisSquared(o.error_enu, *o.covariance);
       localized.push_back(d2);
@@ -513,7 +517,8 @@ int Run(int argc, char** argv) {
     }
     if (!localized.empty()) {
       const std::array<double, 3> gauss = eval::GaussianEllipseShares();
-      std::printf("\nerror ellipses of the LOCALIZED answers | within 1 / 2 / 3 sigma\n");
+      std::printf(
+          "\nerror ellipses of the LOCALIZED answers (corrected fully) | within 1 / 2 / 3 sigma\n");
       const auto row = [](const char* what, const eval::EllipseCoverage& c) {
         std::printf("  %-36s | %5.1f / %5.1f / %5.1f %%  (%zu)\n", what, 100.0 * c.share[0],
                     100.0 * c.share[1], 100.0 * c.share[2], c.count);
@@ -528,6 +533,9 @@ int Run(int argc, char** argv) {
   }
   std::printf("\nstatus:");
   for (const auto& [status, n] : statuses) std::printf("  %s %zu", status.c_str(), n);
+  const auto across = std::count_if(outcomes.begin(), outcomes.end(),
+                                    [](const SceneOutcome& o) { return o.across_facade; });
+  if (across > 0) std::printf("  (LOCALIZED across one façade only: %td)", across);
   std::printf("%s\n", errors > 0 ? "  (ERROR scenes count with the sensor pose)" : "");
   std::vector<eval::TimingCollector::StageSummary> stage_rows = timings.Summaries();
   for (auto& s : totals.Summaries()) stage_rows.push_back(s);

@@ -174,7 +174,7 @@ Status WriteOverlay(const std::string& path, const server::CityMapBackend& backe
   PoseOverlay overlay;
   overlay.sensor = {sensor.position, sensor.height_above_ground_m, sensor.world_from_cam};
   overlay.estimate = {result.position, result.height_above_ground_m, result.world_from_cam};
-  if (result.status != LocalizeStatus::kLocalized && result.most_likely.has_value()) {
+  if (result.position_correction != PositionCorrection::kFull && result.most_likely.has_value()) {
     overlay.unsure = OverlayPose{result.most_likely->position, result.height_above_ground_m,
                                  result.most_likely->world_from_cam};
   }

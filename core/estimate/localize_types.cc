@@ -14,4 +14,16 @@ const char* LocalizeStatusName(LocalizeStatus status) {
   return "SENSOR_ONLY";
 }
 
+const char* PositionCorrectionName(PositionCorrection c) {
+  switch (c) {
+    case PositionCorrection::kNotCorrected:
+      return "NOT_CORRECTED";
+    case PositionCorrection::kFull:
+      return "FULL";
+    case PositionCorrection::kAcrossFacade:
+      return "ACROSS_FACADE";
+  }
+  return "NOT_CORRECTED";
+}
+
 }  // namespace citypose

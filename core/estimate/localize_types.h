@@ -36,14 +36,24 @@ enum class EstimateMode {
 };
 
 enum class LocalizeStatus {
-  // Position and rotation corrected: the position fully, or, where the photo shows one façade
-  // and pins only the distance to it, across that façade (the covariance's long axis, along
-  // it, is then the fix's own sigma; counter ridgeCorrection = 1).
+  // Position corrected from the photo: fully (with the rotation the translation stage refined),
+  // or across the one façade it pins (PositionCorrection::kAcrossFacade; the rotation is then
+  // the orientation stage's, and the covariance's long axis, along the façade, the fix's sigma).
   kLocalized,
   kOrientationOnly,  // rotation corrected, sensor position kept
   kSensorOnly,       // nothing could be improved; the sensor pose is returned
 };
 const char* LocalizeStatusName(LocalizeStatus status);  // "LOCALIZED", ...
+
+// How much of the position the photo corrected (a LOCALIZED answer is one of the last two).
+enum class PositionCorrection {
+  kNotCorrected,  // the sensor position (ORIENTATION_ONLY, SENSOR_ONLY)
+  kFull,          // the translation stage's answer
+  // Unsure of the place, but the photo pins the distance to the one façade in view: corrected
+  // across it, the sensor's along it (RidgeCorrectionOptions, position_uncertainty.h).
+  kAcrossFacade,
+};
+const char* PositionCorrectionName(PositionCorrection c);  // "NOT_CORRECTED", "FULL", ...
 
 struct LocalizeQuery {
   cv::Mat image;         // decoded photo, 8-bit BGR (or grey), lens distortion removed
@@ -60,6 +70,7 @@ struct LocalizeQuery {
 
 struct LocalizeResult {
   LocalizeStatus status = LocalizeStatus::kSensorOnly;
+  PositionCorrection position_correction = PositionCorrection::kNotCorrected;
   LatLon position;
   double height_above_ground_m = kDefaultCameraHeightM;
   Eigen::Matrix3d world_from_cam = Eigen::Matrix3d::Identity();  // ENU at `position`
@@ -68,12 +79,14 @@ struct LocalizeResult {
   // (translation_confidence.h); 0 when it did not run.
   double confidence = 0.0;
   // Covariance of `position` in the ENU plane at it (east, north; m^2): the translation stage's
-  // error ellipse (position_uncertainty.h) when LOCALIZED, otherwise the fix's own accuracy
+  // error ellipse (position_uncertainty.h) when corrected fully, the ridge correction's when
+  // across a façade, otherwise the fix's own accuracy
   // (LocalizerOptions::default_horizontal_accuracy_m and min_horizontal_accuracy_m) squared.
   Eigen::Matrix2d position_covariance = Eigen::Matrix2d::Identity() * 100.0;
   // The translation stage's most likely pose, also when it was unsure and `position` is the
-  // sensor's: evaluations measure how often the confidence gate rejects a right answer, and
-  // overlays draw the guess the estimator did not dare to return.
+  // sensor's or only corrected across a façade: evaluations measure how often the confidence
+  // gate rejects a right answer, and overlays draw the guess the estimator did not dare to
+  // return.
   struct MostLikelyPose {
     LatLon position;
     Eigen::Matrix3d world_from_cam = Eigen::Matrix3d::Identity();

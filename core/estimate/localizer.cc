@@ -296,6 +296,7 @@ StatusOr<LocalizeResult> Localize(const LocalizeQuery& query, const CityMap& map
                                                       translation->world_from_cam};
   if (translation->localized) {
     result.status = LocalizeStatus::kLocalized;
+    result.position_correction = PositionCorrection::kFull;
     // The ENU frame at the new position differs from the sensor's by the meridian convergence
     // over < 30 m (~1e-5 deg): the rotation carries over unchanged.
     result.position = result.most_likely->position;
@@ -306,6 +307,7 @@ StatusOr<LocalizeResult> Localize(const LocalizeQuery& query, const CityMap& map
     // is corrected across it only (its covariance keeps the fix's sigma along it), and the
     // rotation stays the orientation stage's (the yaw was refined at a place not trusted).
     result.status = LocalizeStatus::kLocalized;
+    result.position_correction = PositionCorrection::kAcrossFacade;
     const Eigen::Vector2d& p = translation->ridge.position;
     const Wgs84Point corrected = local->frame.Wgs84FromEnu({p.x(), p.y(), 0.0});
     result.position = LatLon{corrected.lat, corrected.lon};

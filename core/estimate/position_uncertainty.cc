@@ -90,13 +90,15 @@ ErrorEllipse EllipseFromCovariance(const Eigen::Matrix2d& covariance) {
 
 RidgeCorrection CorrectAcrossRidge(const Eigen::Vector2d& sensor_position,
                                    const Eigen::Vector2d& most_likely,
-                                   const Eigen::Matrix2d& curvature, double sensor_accuracy_m,
+                                   const Eigen::Matrix2d& curvature, double confidence,
+                                   double sensor_accuracy_m,
                                    const PositionUncertaintyCalibration& calibration,
                                    const RidgeCorrectionOptions& options) {
   RidgeCorrection out;
   out.position = sensor_position;
-  if (!options.enabled || !sensor_position.allFinite() || !most_likely.allFinite() ||
-      !curvature.allFinite() || !(sensor_accuracy_m > 0.0 && std::isfinite(sensor_accuracy_m)) ||
+  if (!options.enabled || !(confidence >= options.min_confidence) || !sensor_position.allFinite() ||
+      !most_likely.allFinite() || !curvature.allFinite() ||
+      !(sensor_accuracy_m > 0.0 && std::isfinite(sensor_accuracy_m)) ||
       !(calibration.temperature > 0.0)) {
     return out;
   }
@@ -114,8 +116,7 @@ RidgeCorrection CorrectAcrossRidge(const Eigen::Vector2d& sensor_position,
   const Eigen::Vector2d along(-out.across.y(), out.across.x());
   out.position = sensor_position + out.across.dot(most_likely - sensor_position) * out.across;
   const double floor2 = calibration.floor_m * calibration.floor_m;
-  out.covariance = (1.0 / (across_information + fix_information) + floor2) * out.across *
-                       out.across.transpose() +
+  out.covariance = (1.0 / across_information + floor2) * out.across * out.across.transpose() +
                    (sensor_accuracy_m * sensor_accuracy_m + floor2) * along * along.transpose();
   return out;
 }

@@ -96,21 +96,25 @@ struct RidgeCorrectionOptions {
 
 struct RidgeCorrection {
   bool applies = false;
-  Eigen::Vector2d position = Eigen::Vector2d::Zero();  // ENU; the sensor's when !applies
+  // ENU; the sensor position when !applies.
+  Eigen::Vector2d position = Eigen::Vector2d::Zero();
   // Unit direction (east, north) the position was corrected along: across the ridge.
   Eigen::Vector2d across = Eigen::Vector2d::Zero();
-  // Across: the likelihood's information with the fix's; along: the fix's alone; plus the
-  // floor (m^2, ENU).
-  Eigen::Matrix2d covariance = Eigen::Matrix2d::Identity();
+  // Only when applies (m^2, ENU): across, the photo's tempered information alone (the
+  // coordinate is the most likely position's); along, the fix's sigma (the coordinate is the
+  // sensor's); each plus the floor.
+  Eigen::Matrix2d covariance = Eigen::Matrix2d::Zero();
 };
 
 // The correction above from the sensor position, the most likely position, -H there
-// (`curvature`, nats per m^2) and the fix's accuracy; applies = false (the sensor position)
-// when -H is not a ridge as the options say, or an input is not finite. The confidence is the
-// caller's to check.
+// (`curvature`, nats per m^2), the answer's confidence and the fix's accuracy. applies = false
+// (the sensor position) when the options say no (off, confidence under min_confidence, -H not
+// a ridge), or an input is not finite. What needs the map (the corrected position outside the
+// buildings, every stencil sample outside them) is the caller's to check.
 RidgeCorrection CorrectAcrossRidge(const Eigen::Vector2d& sensor_position,
                                    const Eigen::Vector2d& most_likely,
-                                   const Eigen::Matrix2d& curvature, double sensor_accuracy_m,
+                                   const Eigen::Matrix2d& curvature, double confidence,
+                                   double sensor_accuracy_m,
                                    const PositionUncertaintyCalibration& calibration,
                                    const RidgeCorrectionOptions& options);
 

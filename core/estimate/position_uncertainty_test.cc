@@ -148,42 +148,53 @@ TEST(PositionUncertaintyTest, RidgeCorrectionMovesAcrossTheRidgeOnly) {
   const Eigen::Vector2d sensor(2.0, -1.0);
   const Eigen::Vector2d most_likely = sensor + 3.0 * across + 8.0 * along;
   const RidgeCorrection r =
-      CorrectAcrossRidge(sensor, most_likely, ridge, 10.0, calibration, options);
+      CorrectAcrossRidge(sensor, most_likely, ridge, 0.3, 10.0, calibration, options);
   ASSERT_TRUE(r.applies);
   EXPECT_NEAR(std::abs(r.across.dot(across)), 1.0, 1e-12);
   EXPECT_NEAR((r.position - (sensor + 3.0 * across)).norm(), 0.0, 1e-9);
-  // Along: the fix's 10 m and the floor; across: 1 / (5000 / 1000 + 1 / 100) and the floor.
+  // Along: the fix's 10 m and the floor; across: the photo's 1 / (5000 / 1000) and the floor.
   EXPECT_NEAR(along.dot(r.covariance * along), 100.0 + 0.09, 1e-9);
-  EXPECT_NEAR(across.dot(r.covariance * across), 1.0 / 5.01 + 0.09, 1e-9);
+  EXPECT_NEAR(across.dot(r.covariance * across), 1.0 / 5.0 + 0.09, 1e-9);
   EXPECT_NEAR(along.dot(r.covariance * across), 0.0, 1e-9);
 
   // A peak (both directions pinned) is the gate's decision, not a ridge.
   const Eigen::Matrix2d peak =
       5000.0 * across * across.transpose() + 2000.0 * along * along.transpose();
-  EXPECT_FALSE(CorrectAcrossRidge(sensor, most_likely, peak, 10.0, calibration, options).applies);
+  EXPECT_FALSE(
+      CorrectAcrossRidge(sensor, most_likely, peak, 0.3, 10.0, calibration, options).applies);
   // A ridge the photo pins less than 10x better than the fix: 50 / 1000 < 10 / 10^2.
   const Eigen::Matrix2d faint = 50.0 * across * across.transpose();
   const RidgeCorrection none =
-      CorrectAcrossRidge(sensor, most_likely, faint, 10.0, calibration, options);
+      CorrectAcrossRidge(sensor, most_likely, faint, 0.3, 10.0, calibration, options);
   EXPECT_FALSE(none.applies);
   EXPECT_EQ(none.position, sensor);
   // ... but enough for a fix that claims 50 m.
-  EXPECT_TRUE(CorrectAcrossRidge(sensor, most_likely, faint, 50.0, calibration, options).applies);
+  EXPECT_TRUE(
+      CorrectAcrossRidge(sensor, most_likely, faint, 0.3, 50.0, calibration, options).applies);
+  // Under the least confidence (0.2), or no confidence at all: the sensor position.
+  EXPECT_FALSE(
+      CorrectAcrossRidge(sensor, most_likely, ridge, 0.19, 10.0, calibration, options).applies);
+  EXPECT_FALSE(
+      CorrectAcrossRidge(sensor, most_likely, ridge, std::nan(""), 10.0, calibration, options)
+          .applies);
   // Off, or inputs that are not finite: the sensor position.
   RidgeCorrectionOptions off;
   off.enabled = false;
-  EXPECT_FALSE(CorrectAcrossRidge(sensor, most_likely, ridge, 10.0, calibration, off).applies);
+  EXPECT_FALSE(CorrectAcrossRidge(sensor, most_likely, ridge, 0.3, 10.0, calibration, off).applies);
   Eigen::Matrix2d nan = ridge;
   nan(0, 1) = std::numeric_limits<double>::quiet_NaN();
-  EXPECT_FALSE(CorrectAcrossRidge(sensor, most_likely, nan, 10.0, calibration, options).applies);
-  EXPECT_FALSE(CorrectAcrossRidge(sensor, most_likely, ridge, 0.0, calibration, options).applies);
-  EXPECT_FALSE(CorrectAcrossRidge(sensor, Eigen::Vector2d(std::nan(""), 0.0), ridge, 10.0,
+  EXPECT_FALSE(
+      CorrectAcrossRidge(sensor, most_likely, nan, 0.3, 10.0, calibration, options).applies);
+  EXPECT_FALSE(
+      CorrectAcrossRidge(sensor, most_likely, ridge, 0.3, 0.0, calibration, options).applies);
+  EXPECT_FALSE(CorrectAcrossRidge(sensor, Eigen::Vector2d(std::nan(""), 0.0), ridge, 0.3, 10.0,
                                   calibration, options)
                    .applies);
   // A saddle's negative curvature counts as no information, not as a sharper ridge.
   const Eigen::Matrix2d saddle =
       5000.0 * across * across.transpose() - 900.0 * along * along.transpose();
-  EXPECT_TRUE(CorrectAcrossRidge(sensor, most_likely, saddle, 10.0, calibration, options).applies);
+  EXPECT_TRUE(
+      CorrectAcrossRidge(sensor, most_likely, saddle, 0.3, 10.0, calibration, options).applies);
 }
 
 TEST(PositionUncertaintyTest, RidgeOptionsChecks) {

@@ -199,6 +199,7 @@ StatusOr<TranslationEstimate> EstimateTranslation(
 
   TranslationEstimate est;
   est.position = sensor_position;
+  est.ridge.position = sensor_position;
   est.world_from_cam = world_from_cam;
   est.position_covariance =
       options.sensor_accuracy_m * options.sensor_accuracy_m * Eigen::Matrix2d::Identity();
@@ -587,6 +588,7 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   est.log_likelihood = winner.score;
   // The error ellipse: eq. 10 on all scored columns on a 3x3 stencil round the winner, at its
   // heading and tilt.
+  bool stencil_complete = true;  // no sample inside a building (the ridge correction needs all)
   {
     if (Status s = budget("uncertainty"); !s.ok()) return s;
     start = Clock::now();
@@ -603,6 +605,9 @@ StatusOr<TranslationEstimate> EstimateTranslation(
                       ? std::numeric_limits<double>::quiet_NaN()
                       : score_on(scored_index, c, 1);
       }
+    }
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) stencil_complete = stencil_complete && std::isfinite(f[i][j]);
     }
     est.curvature = CurvatureFromStencil(f, h);
     est.position_covariance =
@@ -671,25 +676,36 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   est.counters["gainOverSensorPerColumn"] = features.gain_over_sensor_per_column;
   est.confidence = options.confidence.Confidence(features);
   est.localized = options.confidence.Localizes(features);
-  if (!est.localized && est.confidence >= options.ridge.min_confidence) {
-    est.ridge = CorrectAcrossRidge(sensor_position, est.position, est.curvature,
+  // A missing stencil sample leaves its direction without information, which would read as a
+  // ridge; and the corrected position must be a place a camera can be. Neither happened on the
+  // 750 fitting and validation renders; both are guards.
+  if (!est.localized && stencil_complete) {
+    est.ridge = CorrectAcrossRidge(sensor_position, est.position, est.curvature, est.confidence,
                                    options.sensor_accuracy_m, options.uncertainty, options.ridge);
+    if (est.ridge.applies && map.index.BuildingContaining(est.ridge.position).has_value()) {
+      est.ridge = RidgeCorrection{};
+      est.ridge.position = sensor_position;
+    }
   }
   est.counters["ridgeCorrection"] = est.ridge.applies ? 1.0 : 0.0;
-  char ridge_text[96];
-  std::snprintf(ridge_text, sizeof(ridge_text),
-                "unsure of the place, sensor position corrected %.1f m across one façade",
-                (est.ridge.position - sensor_position).norm());
-  char buffer[256];
-  std::snprintf(buffer, sizeof(buffer),
-                "translation %s: %.1f m from the sensor, yaw %+.2f deg, tilt %+.2f/%+.2f deg, "
-                "confidence %.2f",
-                est.localized       ? "found"
-                : est.ridge.applies ? ridge_text
-                                    : "unsure, sensor position kept",
+  char buffer[320];
+  char most_likely_text[160];
+  std::snprintf(most_likely_text, sizeof(most_likely_text),
+                "%.1f m from the sensor, yaw %+.2f deg, tilt %+.2f/%+.2f deg, confidence %.2f",
                 features.offset_from_sensor_m, RadToDeg(est.yaw_correction_rad),
                 RadToDeg(est.pitch_correction_rad), RadToDeg(est.roll_correction_rad),
                 est.confidence);
+  if (est.localized) {
+    std::snprintf(buffer, sizeof(buffer), "translation found: %s", most_likely_text);
+  } else if (est.ridge.applies) {
+    std::snprintf(buffer, sizeof(buffer),
+                  "translation unsure of the place (most likely %s), sensor position corrected "
+                  "%.1f m across the one façade it pins",
+                  most_likely_text, (est.ridge.position - sensor_position).norm());
+  } else {
+    std::snprintf(buffer, sizeof(buffer), "translation unsure, sensor position kept: %s",
+                  most_likely_text);
+  }
   est.message = buffer;
   return est;
 }

@@ -81,8 +81,9 @@ struct TranslationOptions {
   // farther than this anyway. 0.25 m on the 400 validation renders (citypose-eval-translation):
   // the same answers within a few centimetres but one (Heidelberg, 9.9 m kept -> 5.6 m
   // localized), at the true rotation and in Localize() the same shares within 1 / 2 / 4 m, 40-50 %
-  // fewer hypotheses in the scenes with the most, and the scoring stage's p95 in Heidelberg
-  // about halved (the table in README.md). 0: off.
+  // fewer hypotheses in the scenes with the most; with the lazy CastColumns, Heidelberg's
+  // scoring p95 41-46 % lower (README.md). Squares, not a radius: two hypotheses 1 mm apart
+  // across a square's edge both stay, which costs a pre-screen and no answer. 0: off.
   double hypothesis_merge_m = 0.25;
   // Above prescreen_keep hypotheses, all are first scored on every prescreen_stride-th scored
   // column and only the prescreen_keep most likely go on to the screening: bounds the stage's

@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Eigenvalues>
 #include <cmath>
 #include <memory>
 #include <numbers>
@@ -25,6 +26,7 @@
 #include "core/estimate/translation_from_two_corners.h"
 #include "core/estimate/translation_hypotheses.h"
 #include "core/estimate/upright_rectification.h"
+#include "core/geo/local_frame.h"
 #include "core/geo/rotation.h"
 #include "core/map/city_map.h"
 #include "core/map/in_memory_tile_source.h"
@@ -412,10 +414,17 @@ TEST(TranslationTest, MergedHypothesesKeepTheAnswers) {
   for (int k = 0; k < kScenes; ++k) {
     StatusOr<TrueRotationCase> c = MakeTrueRotationCase(100 + k);
     ASSERT_TRUE(c.ok()) << c.status().ToString();
-    TranslationOptions off;
+    // Odd scenes with the cuts this change is for: the merge runs before max_screened and the
+    // pre-screen's keep, so there it changes which hypotheses survive them.
+    TranslationOptions on;
+    if (k % 2 == 1) {
+      on.max_screened = 150;
+      on.prescreen_keep = 60;
+    }
+    TranslationOptions off = on;
     off.hypothesis_merge_m = 0.0;
     StatusOr<TranslationEstimate> all = c->Run(off);
-    StatusOr<TranslationEstimate> fewer = c->Run({});
+    StatusOr<TranslationEstimate> fewer = c->Run(on);
     ASSERT_TRUE(all.ok() && fewer.ok());
     EXPECT_EQ(all->counters.at("mergedHypotheses"), 0.0);
     EXPECT_EQ(fewer->counters.at("translationHypotheses") + fewer->counters.at("mergedHypotheses"),
@@ -676,6 +685,63 @@ TEST(TranslationTest, LocalizeRecoversSeededPosesWithTheEstimatedRotation) {
   }
   EXPECT_GE(good, kScenes / 2);
   EXPECT_GE(localized, kScenes / 2);
+}
+
+// The ridge path through Localize(): with the gate closed (no answer may replace the sensor
+// position) and the ridge correction allowed at any confidence, the answers whose likelihood
+// is a ridge are LOCALIZED across one façade: the same rotation as with the ridge off, the
+// sensor position moved along one direction to the most likely position's coordinate, and the
+// fix's sigma along it.
+TEST(TranslationTest, LocalizeCorrectsAcrossOneFacadeWhenUnsure) {
+  int across = 0;
+  for (int k = 0; k < 8; ++k) {
+    const SampledScene s = Sample(200 + k);
+    LocalizeQuery query;
+    query.image = s.scene.render.photo;
+    query.camera = s.scene.camera;
+    query.sensor.position = ToLatLon(s.view.sensor_position.head<2>());
+    query.sensor.world_from_cam = WorldFromCamFromHeadingPitchRoll(s.view.sensor_hpr);
+    LocalizerOptions options;
+    const cv::Mat label = s.scene.render.label;
+    options.facade_probability = [label](const cv::Mat&) -> StatusOr<FacadeProbabilityMap> {
+      return FacadeProbabilityFromLabels(label);
+    };
+    options.translation.confidence.min_margin_per_column = 1e9;  // the gate never opens
+    options.translation.ridge.min_confidence = 0.0;
+    StatusOr<LocalizeResult> with = Localize(query, TestMap(), options);
+    options.translation.ridge.enabled = false;
+    StatusOr<LocalizeResult> without = Localize(query, TestMap(), options);
+    ASSERT_TRUE(with.ok() && without.ok());
+    ASSERT_NE(without->status, LocalizeStatus::kLocalized) << "scene " << k;
+    EXPECT_EQ(without->position_correction, PositionCorrection::kNotCorrected);
+    EXPECT_EQ(without->counters.at("ridgeCorrection"), 0.0);
+    EXPECT_EQ(with->world_from_cam, without->world_from_cam) << "scene " << k;
+    if (with->position_correction != PositionCorrection::kAcrossFacade) {
+      EXPECT_EQ(with->status, without->status) << "scene " << k;
+      EXPECT_EQ(with->position.lat, without->position.lat);
+      EXPECT_EQ(with->position.lon, without->position.lon);
+      continue;
+    }
+    ++across;
+    EXPECT_EQ(with->status, LocalizeStatus::kLocalized) << "scene " << k;
+    EXPECT_EQ(with->counters.at("ridgeCorrection"), 1.0);
+    ASSERT_TRUE(with->most_likely.has_value());
+    // In the sensor's ENU frame: the move is along the ellipse's short axis, and it takes the
+    // most likely position's coordinate on it.
+    const LocalEnuFrame frame(query.sensor.position);
+    const Eigen::Vector2d moved = frame.EnuFromWgs84(with->position).head<2>();
+    const Eigen::Vector2d most_likely = frame.EnuFromWgs84(with->most_likely->position).head<2>();
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(with->position_covariance);
+    const Eigen::Vector2d short_axis = eig.eigenvectors().col(0);
+    EXPECT_NEAR(std::abs(moved.normalized().dot(short_axis)), 1.0, 1e-6) << "scene " << k;
+    EXPECT_NEAR(moved.dot(short_axis), most_likely.dot(short_axis), 1e-6) << "scene " << k;
+    // Along the façade: the fix's variance (the ridge off reports sigma^2 I) plus the floor.
+    const double fix_variance = without->position_covariance(0, 0);
+    const double floor_m = options.translation.uncertainty.floor_m;
+    EXPECT_NEAR(eig.eigenvalues()(1), fix_variance + floor_m * floor_m, 1e-9) << "scene " << k;
+  }
+  std::printf("%d of 8 scenes corrected across one facade\n", across);
+  EXPECT_GE(across, 1);
 }
 
 TEST(SegmenterProbabilityTest, OccludersCountHalfAndWindowsFollowTheSegmenterRule) {

@@ -423,7 +423,8 @@ void FacadeIndex::CastColumns(const Eigen::Vector2d& origin, const Eigen::Vector
   const double inv_width = z_hi > 0.0 ? static_cast<double>(num_buckets) / z_hi : 0.0;
   const auto bucket_of = [&](double z_lo) {
     if (!(z_lo > 0.0)) return size_t{0};
-    return std::min(num_buckets - 1, static_cast<size_t>(z_lo * inv_width));
+    // Clamped before the cast: z_lo <= z_hi bounds it, but rounding must not overflow.
+    return static_cast<size_t>(std::min(static_cast<double>(num_buckets - 1), z_lo * inv_width));
   };
   std::vector<uint32_t> bucket_begin(num_buckets + 1, 0);
   // Tallest façade from each bucket on: bounds what the candidates still to come can raise a
