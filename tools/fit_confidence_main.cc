@@ -126,7 +126,9 @@ double ConstantLogLoss(int right, size_t count) {
 // sensor's otherwise), and a reliability table of the confidence. "Worse than the sensor" is
 // counted twice: by any amount, and by more than `worse_margin_m`. The second is what a user
 // loses: a 0.3 m sensor fix answered at 0.7 m counts in the any-amount column, and a GPS fix is
-// rarely that good (the scenes' sensors claim 10 m).
+// rarely that good (the scenes' sensors claim 10 m). The ridge correction
+// (RidgeCorrectionOptions, position_uncertainty.h) is not replayed: an unsure answer it would
+// correct across one façade counts here as the sensor position, as before it existed.
 void PrintGateTable(const std::vector<Sample>& samples, const TranslationConfidenceCalibration& c,
                     double within_m, double worse_margin_m) {
   const double n = static_cast<double>(samples.size());
