@@ -642,23 +642,37 @@ TEST(TranslationTest, DroppedAlternativeHeadingsChangeNothing) {
   EXPECT_EQ(wrapped->counters.at("headingHypotheses"), 4.0);
 }
 
+// A seeded scene as a Localize() request from its noisy sensor, with its label image as the
+// p(façade) oracle.
+struct LocalizeCase {
+  SampledScene s;
+  LocalizeQuery query;
+  LocalizerOptions options;
+};
+
+LocalizeCase MakeLocalizeCase(uint64_t seed) {
+  LocalizeCase c{Sample(seed), {}, {}};
+  c.query.image = c.s.scene.render.photo;
+  c.query.camera = c.s.scene.camera;
+  c.query.sensor.position = ToLatLon(c.s.view.sensor_position.head<2>());
+  c.query.sensor.world_from_cam = WorldFromCamFromHeadingPitchRoll(c.s.view.sensor_hpr);
+  const cv::Mat label = c.s.scene.render.label;
+  c.options.facade_probability = [label](const cv::Mat&) -> StatusOr<FacadeProbabilityMap> {
+    return FacadeProbabilityFromLabels(label);
+  };
+  return c;
+}
+
 // The same through Localize(): the estimated rotation (orientation stage), then translation.
 TEST(TranslationTest, LocalizeRecoversSeededPosesWithTheEstimatedRotation) {
   constexpr int kScenes = 8;
   int good = 0;
   int localized = 0;
   for (int k = 0; k < kScenes; ++k) {
-    const SampledScene s = Sample(200 + k);
-    LocalizeQuery query;
-    query.image = s.scene.render.photo;
-    query.camera = s.scene.camera;
-    query.sensor.position = ToLatLon(s.view.sensor_position.head<2>());
-    query.sensor.world_from_cam = WorldFromCamFromHeadingPitchRoll(s.view.sensor_hpr);
-    LocalizerOptions options;
-    const cv::Mat label = s.scene.render.label;
-    options.facade_probability = [label](const cv::Mat&) -> StatusOr<FacadeProbabilityMap> {
-      return FacadeProbabilityFromLabels(label);
-    };
+    const LocalizeCase c = MakeLocalizeCase(200 + k);
+    const SampledScene& s = c.s;
+    const LocalizeQuery& query = c.query;
+    LocalizerOptions options = c.options;
     StatusOr<LocalizeResult> result = Localize(query, TestMap(), options);
     ASSERT_TRUE(result.ok()) << result.status().ToString();
     const double error =
@@ -695,17 +709,9 @@ TEST(TranslationTest, LocalizeRecoversSeededPosesWithTheEstimatedRotation) {
 TEST(TranslationTest, LocalizeCorrectsAcrossOneFacadeWhenUnsure) {
   int across = 0;
   for (int k = 0; k < 8; ++k) {
-    const SampledScene s = Sample(200 + k);
-    LocalizeQuery query;
-    query.image = s.scene.render.photo;
-    query.camera = s.scene.camera;
-    query.sensor.position = ToLatLon(s.view.sensor_position.head<2>());
-    query.sensor.world_from_cam = WorldFromCamFromHeadingPitchRoll(s.view.sensor_hpr);
-    LocalizerOptions options;
-    const cv::Mat label = s.scene.render.label;
-    options.facade_probability = [label](const cv::Mat&) -> StatusOr<FacadeProbabilityMap> {
-      return FacadeProbabilityFromLabels(label);
-    };
+    const LocalizeCase c = MakeLocalizeCase(200 + k);
+    const LocalizeQuery& query = c.query;
+    LocalizerOptions options = c.options;
     options.translation.confidence.min_margin_per_column = 1e9;  // the gate never opens
     options.translation.ridge.min_confidence = 0.0;
     StatusOr<LocalizeResult> with = Localize(query, TestMap(), options);
