@@ -290,10 +290,12 @@ StatusOr<LocalizeResult> Localize(const LocalizeQuery& query, const CityMap& map
   result.log_likelihood = translation->log_likelihood;
   result.confidence = translation->confidence;
   result.message += "; " + translation->message;
-  const Wgs84Point most_likely =
-      local->frame.Wgs84FromEnu({translation->position.x(), translation->position.y(), 0.0});
-  result.most_likely = LocalizeResult::MostLikelyPose{LatLon{most_likely.lat, most_likely.lon},
-                                                      translation->world_from_cam};
+  const auto lat_lon = [&local](const Eigen::Vector2d& enu) {
+    const Wgs84Point p = local->frame.Wgs84FromEnu({enu.x(), enu.y(), 0.0});
+    return LatLon{p.lat, p.lon};
+  };
+  result.most_likely =
+      LocalizeResult::MostLikelyPose{lat_lon(translation->position), translation->world_from_cam};
   if (translation->localized) {
     result.status = LocalizeStatus::kLocalized;
     result.position_correction = PositionCorrection::kFull;
@@ -308,9 +310,7 @@ StatusOr<LocalizeResult> Localize(const LocalizeQuery& query, const CityMap& map
     // rotation stays the orientation stage's (the yaw was refined at a place not trusted).
     result.status = LocalizeStatus::kLocalized;
     result.position_correction = PositionCorrection::kAcrossFacade;
-    const Eigen::Vector2d& p = translation->ridge.position;
-    const Wgs84Point corrected = local->frame.Wgs84FromEnu({p.x(), p.y(), 0.0});
-    result.position = LatLon{corrected.lat, corrected.lon};
+    result.position = lat_lon(translation->ridge.position);
     result.position_covariance = translation->ridge.covariance;
   }
   return result;

@@ -64,28 +64,33 @@ void SortByColumnsAndCorners(std::vector<TranslationHypothesis>* hypotheses) {
             });
 }
 
+// How strong a hypothesis' column pair is: what ranks hypotheses for the cuts below.
+double PairStrength(const std::vector<double>& strength_of, const TranslationHypothesis& h) {
+  return strength_of[h.column1] + strength_of[h.column2];
+}
+
 // Keeps one hypothesis per cell_m square of positions, the one whose column pair is strongest
-// (`strength_of` per image column), and returns the rest in the (columns, corners) order they
-// are deduplicated in.
+// (`strength_of` per image column; ties: the first), and returns the rest in the (columns,
+// corners) order they are deduplicated in.
 void MergeNearbyHypotheses(double cell_m, const std::vector<double>& strength_of,
                            std::vector<TranslationHypothesis>* hypotheses) {
-  const auto cell = [cell_m](const TranslationHypothesis& h) {
-    return std::make_pair(static_cast<int64_t>(std::floor(h.position.x() / cell_m)),
-                          static_cast<int64_t>(std::floor(h.position.y() / cell_m)));
-  };
-  const auto strength = [&](const TranslationHypothesis& h) {
-    return strength_of[h.column1] + strength_of[h.column2];
-  };
-  std::stable_sort(hypotheses->begin(), hypotheses->end(),
-                   [&](const TranslationHypothesis& a, const TranslationHypothesis& b) {
-                     const auto ca = cell(a);
-                     const auto cb = cell(b);
-                     return ca != cb ? ca < cb : strength(a) > strength(b);
-                   });
-  hypotheses->erase(std::unique(hypotheses->begin(), hypotheses->end(),
-                                [&](const TranslationHypothesis& a,
-                                    const TranslationHypothesis& b) { return cell(a) == cell(b); }),
-                    hypotheses->end());
+  // (cell x, cell y, -strength, index): each key computed once, the index keeps ties stable.
+  std::vector<std::tuple<int64_t, int64_t, double, size_t>> keys;
+  keys.reserve(hypotheses->size());
+  for (size_t i = 0; i < hypotheses->size(); ++i) {
+    const TranslationHypothesis& h = (*hypotheses)[i];
+    keys.emplace_back(static_cast<int64_t>(std::floor(h.position.x() / cell_m)),
+                      static_cast<int64_t>(std::floor(h.position.y() / cell_m)),
+                      -PairStrength(strength_of, h), i);
+  }
+  std::sort(keys.begin(), keys.end());
+  std::vector<TranslationHypothesis> kept;
+  for (size_t k = 0; k < keys.size(); ++k) {
+    const bool first_in_cell = k == 0 || std::get<0>(keys[k]) != std::get<0>(keys[k - 1]) ||
+                               std::get<1>(keys[k]) != std::get<1>(keys[k - 1]);
+    if (first_in_cell) kept.push_back((*hypotheses)[std::get<3>(keys[k])]);
+  }
+  *hypotheses = std::move(kept);
   SortByColumnsAndCorners(hypotheses);
 }
 
@@ -313,8 +318,7 @@ StatusOr<TranslationEstimate> EstimateTranslation(
       // Keep the hypotheses whose columns are the strongest edges.
       std::stable_sort(hypotheses.begin(), hypotheses.end(),
                        [&](const TranslationHypothesis& a, const TranslationHypothesis& b) {
-                         return strength_of[a.column1] + strength_of[a.column2] >
-                                strength_of[b.column1] + strength_of[b.column2];
+                         return PairStrength(strength_of, a) > PairStrength(strength_of, b);
                        });
       hypotheses.resize(options.max_screened);
     }
@@ -680,11 +684,11 @@ StatusOr<TranslationEstimate> EstimateTranslation(
   // ridge; and the corrected position must be a place a camera can be. Neither happened on the
   // 750 fitting and validation renders; both are guards.
   if (!est.localized && stencil_complete) {
-    est.ridge = CorrectAcrossRidge(sensor_position, est.position, est.curvature, est.confidence,
-                                   options.sensor_accuracy_m, options.uncertainty, options.ridge);
-    if (est.ridge.applies && map.index.BuildingContaining(est.ridge.position).has_value()) {
-      est.ridge = RidgeCorrection{};
-      est.ridge.position = sensor_position;
+    const RidgeCorrection ridge =
+        CorrectAcrossRidge(sensor_position, est.position, est.curvature, est.confidence,
+                           options.sensor_accuracy_m, options.uncertainty, options.ridge);
+    if (ridge.applies && !map.index.BuildingContaining(ridge.position).has_value()) {
+      est.ridge = ridge;
     }
   }
   est.counters["ridgeCorrection"] = est.ridge.applies ? 1.0 : 0.0;

@@ -368,6 +368,7 @@ void FacadeIndex::CastColumns(const Eigen::Vector2d& origin, const Eigen::Vector
     uint32_t k1;
   };
   std::vector<Candidate> candidates;
+  double z_hi = 0.0;  // the deepest z_lo (for the depth buckets of pass 2)
   for (uint32_t id = 0; id < segments_.size(); ++id) {
     const Segment& s = segments_[id];
     const Eigen::Vector2d pa = s.a - origin;
@@ -406,6 +407,7 @@ void FacadeIndex::CastColumns(const Eigen::Vector2d& origin, const Eigen::Vector
       }  // else: passes (nearly) through the camera: every column
     }    // else: lies (nearly) on the lateral line: every column
     candidates.push_back({z_min - scale, id, static_cast<uint32_t>(k0), static_cast<uint32_t>(k1)});
+    z_hi = std::max(z_hi, z_min - scale);
   }
   // Pass 2, near to far. A column whose nearest hit is closer than every façade still to come
   // and whose top no remaining façade can raise is closed for good (skipped by `next_open`);
@@ -415,8 +417,6 @@ void FacadeIndex::CastColumns(const Eigen::Vector2d& origin, const Eigen::Vector
   // reached. With the pre-screen's sparse columns most buckets are never sorted: a full sort
   // had been 40 % of this function (Heidelberg, the scenes with the slowest scoring).
   const size_t num_candidates = candidates.size();
-  double z_hi = 0.0;
-  for (const Candidate& cand : candidates) z_hi = std::max(z_hi, cand.z_lo);
   const size_t num_buckets = std::clamp<size_t>(num_candidates / 4, 1, 1024);
   // Bucket of a depth bound: monotone in z_lo (non-positive ones share the first bucket), so
   // buckets in order, each sorted, visit the candidates in increasing z_lo.
