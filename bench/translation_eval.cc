@@ -1,12 +1,18 @@
 // citypose-eval-translation: the translation stage (issue 6) on citypose-synth scenes.
 //
 //   citypose-eval-translation --map nyc-lower-east-side.osm.pbf --scenes /tmp/scenes [--count N]
+//                             [--segmenter MODEL] [--heading-offset-deg D]
 //
 // p(façade) comes from each scene's label image (0.9 façade / 0.1 elsewhere), so this measures
 // the geometry of §3.2 (columns, eq. 9, eq. 10, refinement) without a classifier. Two runs per
 // scene: the translation stage alone with the true rotation, and the whole estimator
 // (Localize: orientation stage, then translation). Prints position error tables against the
 // sensor baseline, the confidence's calibration and per-stage timings.
+//
+// --heading-offset-deg D gives the "true rotation" run the true rotation turned by +D degrees of
+// heading on every other scene and -D on the rest: how much of the translation stage survives
+// the orientation stage's heading errors (the refinement may turn the yaw by
+// max_yaw_change_deg). The whole-estimator run is unchanged.
 
 #include <algorithm>
 #include <chrono>
@@ -82,6 +88,7 @@ double ThreadCpuMs() {
 int Run(int argc, char** argv) {
   std::string map_path, scenes, segmenter_model;
   int count = 1000;
+  double heading_offset_deg = 0.0;
   for (int i = 1; i + 1 < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--map")
@@ -92,10 +99,13 @@ int Run(int argc, char** argv) {
       count = std::atoi(argv[i + 1]);
     else if (a == "--segmenter")
       segmenter_model = argv[i + 1];
+    else if (a == "--heading-offset-deg")
+      heading_offset_deg = std::atof(argv[i + 1]);
   }
   if (map_path.empty() || scenes.empty()) {
     std::fprintf(stderr,
                  "usage: %s --map FILE.osm.pbf --scenes DIR [--count N] [--segmenter MODEL]\n"
+                 "       [--heading-offset-deg D]\n"
                  "(the confidence is fitted by citypose-fit-confidence on citypose-eval's "
                  "eval.csv)\n",
                  argv[0]);
@@ -133,7 +143,8 @@ int Run(int argc, char** argv) {
   std::vector<Row> rows;
   std::map<std::string, std::vector<double>> stage_ms;
   std::vector<double> total_ms, translation_ms, total_cpu_ms, translation_cpu_ms;
-  for (const auto& file : files) {
+  for (size_t scene_index = 0; scene_index < files.size(); ++scene_index) {
+    const std::filesystem::path& file = files[scene_index];
     nlohmann::json j;
     std::ifstream(file) >> j;
     const auto& req = j["request"];
@@ -161,6 +172,14 @@ int Run(int argc, char** argv) {
     const Eigen::Matrix3d truth_r = WorldFromCamFromHeadingPitchRoll(
         {truth["orientation"]["headingDeg"], truth["orientation"]["pitchDeg"],
          truth["orientation"]["rollDeg"]});
+    // The true-rotation run's input: the truth, turned by the heading offset (alternate signs).
+    const double offset_deg = scene_index % 2 == 0 ? heading_offset_deg : -heading_offset_deg;
+    const Eigen::Matrix3d input_r =
+        heading_offset_deg == 0.0
+            ? truth_r
+            : WorldFromCamFromHeadingPitchRoll(
+                  {static_cast<double>(truth["orientation"]["headingDeg"]) + offset_deg,
+                   truth["orientation"]["pitchDeg"], truth["orientation"]["rollDeg"]});
     FacadeProbabilityMap prob = FacadeProbabilityFromLabels(label);
     if (segmenter != nullptr) {
       StatusOr<FacadeProbabilityMap> from_segmenter =
@@ -187,7 +206,7 @@ int Run(int argc, char** argv) {
     const auto t0 = std::chrono::steady_clock::now();
     const double c0 = ThreadCpuMs();
     StatusOr<TranslationEstimate> est =
-        EstimateTranslation(image, prob, query.camera, truth_r, query.sensor.height_above_ground_m,
+        EstimateTranslation(image, prob, query.camera, input_r, query.sensor.height_above_ground_m,
                             Eigen::Vector2d::Zero(), *local, options.translation);
     translation_ms.push_back(
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
@@ -217,8 +236,9 @@ int Run(int argc, char** argv) {
           const double fy = view->camera.fy;
           row.l_above_diff =
               above->Score(local->index, truth_enu.head<2>(), view->heading_rad) -
-              above->Score(local->index, est->position, view->heading_rad + est->yaw_correction_rad,
-                           1, fy * std::tan(est->pitch_correction_rad), -est->roll_correction_rad);
+              above->Score(local->index, est->position,
+                           view->heading_rad + DegToRad(offset_deg) + est->yaw_correction_rad, 1,
+                           fy * std::tan(est->pitch_correction_rad), -est->roll_correction_rad);
         }
       }
       row.margin = est->margin_per_column;
@@ -277,6 +297,10 @@ int Run(int argc, char** argv) {
     if (r.truth_rot_localized && r.truth_rot_m > r.sensor_m) ++tr_worse;
   }
   std::printf("\n%zu scenes\n\n", rows.size());
+  if (heading_offset_deg != 0.0) {
+    std::printf("the \"true rotation\" rows: heading turned by +-%.2f deg (alternate scenes)\n\n",
+                heading_offset_deg);
+  }
   std::printf(
       "| position error                                 |  < 1 m |  < 2 m |  < 4 m | median  |\n");
   std::printf(
