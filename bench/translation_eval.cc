@@ -102,10 +102,11 @@ int Run(int argc, char** argv) {
     else if (a == "--heading-offset-deg")
       heading_offset_deg = std::atof(argv[i + 1]);
   }
-  if (map_path.empty() || scenes.empty()) {
+  if (map_path.empty() || scenes.empty() || !std::isfinite(heading_offset_deg) ||
+      std::abs(heading_offset_deg) > 45.0) {
     std::fprintf(stderr,
                  "usage: %s --map FILE.osm.pbf --scenes DIR [--count N] [--segmenter MODEL]\n"
-                 "       [--heading-offset-deg D]\n"
+                 "       [--heading-offset-deg D (|D| <= 45)]\n"
                  "(the confidence is fitted by citypose-fit-confidence on citypose-eval's "
                  "eval.csv)\n",
                  argv[0]);
