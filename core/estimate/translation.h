@@ -53,6 +53,14 @@ namespace citypose {
 // p(façade) + occluder_share * (p(vegetation) + p(other)), occluder_share ~ 0.5: with plain
 // p(façade) a tree in front of the true façade votes for any pose that puts sky there
 // (measured: 4 of 30 Lower East Side scenes lost to trees this way).
+//
+// A horizon prior was measured and not kept: in the upright view, with ground impossible more
+// than 1 deg above the horizon and sky more than 1 deg below it, p divided by 1 - lambda
+// p(ground) or 1 - lambda p(sky) there. On the 400 validation renders (citypose-eval-translation,
+// the 4 sets pooled) lambda = 1 gave 76.2 / 83.2 / 87.0 % at the true rotation and 66.2 / 75.8 /
+// 82.0 % for Localize() within 1 / 2 / 4 m, lambda = 0.5 75.8 / 83.0 / 87.0 and 67.0 / 76.2 /
+// 82.5 %, against 76.5 / 82.8 / 86.8 and 67.5 / 76.2 / 82.5 %: the classifier's errors on them
+// are confusions the horizon allows (wall feet against the pavement, both below it).
 struct FacadeProbabilityMap {
   cv::Mat facade;       // CV_32FC1, see above (windows and doors count as façade), photo size
   cv::Mat window_mask;  // CV_8UC1, non-zero on windows; may be empty
