@@ -56,7 +56,11 @@ struct PoseScorerOptions {
   // p(façade) is clamped to [min_probability, 1 - min_probability]: a classifier that is sure
   // and wrong on a few pixels must not veto a pose. 0.005, 0.01 and 0.04 were measured with the
   // shipped patch classifier (citypose-eval-translation, true rotation, two or four sets of 100
-  // validation renders): within a point or two of 0.02 either way, no consistent gain.
+  // validation renders): within a point or two of 0.02 either way, no consistent gain. A
+  // constant b added to log p - log(1 - p) (a prior for or against the model covering a pixel)
+  // lost: b = +0.2 gave 75.8 / 80.8 / 84.5 % at the true rotation and 65.0 / 74.5 / 80.0 % for
+  // Localize() within 1 / 2 / 4 m, b = -0.2 71.5 / 79.8 / 85.8 and 63.8 / 74.2 / 80.8 %, against
+  // 76.5 / 82.8 / 86.8 and 67.5 / 76.2 / 82.5 % (the 4 validation sets pooled).
   double min_probability = 0.02;
   double max_distance_m = 400.0;
   // Weight of the pixels below the horizon (upright rows under cy): the wall feet and the ground.

@@ -145,6 +145,10 @@ struct TranslationOptions {
   int restart_directions = 6;
   // Refinement scores every refine_stride-th scored column (then the result on all of them).
   int refine_stride = 2;
+  // The refinement's yaw range. 5 deg instead of 3 left the 400 validation renders' answers
+  // where they were (Localize() within 1 / 2 / 4 m 67.2 / 76.0 / 83.2 % against 67.5 / 76.2 /
+  // 82.5 %, citypose-eval-translation, the 4 sets pooled), though the heading the stage is given
+  // is 1 deg or more off in 31 % of them: where it is, the photo is hard for both stages.
   double max_yaw_change_deg = 3.0;
   // Residual pitch/roll of the orientation stage, refined as a row shift and slope of the
   // model intervals (PoseScorer::Score) and folded into the returned rotation. Off: 0 steps.
