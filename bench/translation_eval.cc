@@ -99,8 +99,11 @@ int Run(int argc, char** argv) {
       count = std::atoi(argv[i + 1]);
     else if (a == "--segmenter")
       segmenter_model = argv[i + 1];
-    else if (a == "--heading-offset-deg")
-      heading_offset_deg = std::atof(argv[i + 1]);
+    else if (a == "--heading-offset-deg") {
+      char* end = nullptr;
+      heading_offset_deg = std::strtod(argv[i + 1], &end);
+      if (end == argv[i + 1] || *end != '\0') heading_offset_deg = std::nan("");
+    }
   }
   if (map_path.empty() || scenes.empty() || !std::isfinite(heading_offset_deg) ||
       std::abs(heading_offset_deg) > 45.0) {

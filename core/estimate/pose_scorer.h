@@ -26,12 +26,14 @@
 //
 // A term for the model's vertical edges was measured and not kept: w * log(min(3, s / s_q) +
 // 0.05) added per column where the nearest façade changes, s the photo's column evidence within
-// 4 px (column_evidence.h) and s_q its Gamma quantile. On misses the truth scored higher by it
-// than the answer did in most scenes, but in the search the 400 validation renders' most likely
-// positions at the true rotation moved within a point (w = 30 / 100 / 300 / 1000 nats: 76.2 /
-// 82.5 / 87.0, 77.5 / 83.2 / 86.2, 76.5 / 83.2 / 86.5, 74.2 / 81.0 / 85.8 % within 1 / 2 / 4 m
-// against 76.5 / 82.8 / 86.8), and at w = 300 the 100 Manhattan fitting renders lost 4 points
-// within 1 m.
+// 4 px (column_evidence.h) and s_q its Gamma quantile. On the validation misses 1 m or more off
+// (a temporary diagnostic, the true rotation) the truth scored higher by it than the answer in
+// 15 of 22 Heidelberg and 17 of 22 Lower East Side scenes. But in the search the 400 validation
+// renders' most likely positions at the true rotation moved within a point for w <= 300 nats
+// (w = 30 / 100 / 300 / 1000: 76.2 / 82.5 / 87.0, 77.5 / 83.2 / 86.2, 76.5 / 83.2 / 86.5,
+// 74.2 / 81.0 / 85.8 % within 1 / 2 / 4 m against 76.5 / 82.8 / 86.8); Localize() at w = 300
+// gained 0.8 / 1.2 / 1.5 points unrefitted, but the 100 Manhattan fitting renders lost 4 points
+// within 1 m at the true rotation (150 Monaco: +0.7 / -0.7 / +0.7).
 //
 // Roofs (eq. 12) are not modelled: from 1.6 m the flat roofs of a 2.5D model are not visible,
 // so p(roof) would only add a term that is zero for every hypothesis.

@@ -59,8 +59,9 @@ namespace citypose {
 // p(ground) or 1 - lambda p(sky) there. On the 400 validation renders (citypose-eval-translation,
 // the 4 sets pooled) lambda = 1 gave 76.2 / 83.2 / 87.0 % at the true rotation and 66.2 / 75.8 /
 // 82.0 % for Localize() within 1 / 2 / 4 m, lambda = 0.5 75.8 / 83.0 / 87.0 and 67.0 / 76.2 /
-// 82.5 %, against 76.5 / 82.8 / 86.8 and 67.5 / 76.2 / 82.5 %: the classifier's errors on them
-// are confusions the horizon allows (wall feet against the pavement, both below it).
+// 82.5 %, against 76.5 / 82.8 / 86.8 and 67.5 / 76.2 / 82.5 %. Likely why (not measured): the
+// classifier's errors on them are confusions the horizon allows (wall feet against the
+// pavement, both below it).
 struct FacadeProbabilityMap {
   cv::Mat facade;       // CV_32FC1, see above (windows and doors count as façade), photo size
   cv::Mat window_mask;  // CV_8UC1, non-zero on windows; may be empty
@@ -148,7 +149,7 @@ struct TranslationOptions {
   // The refinement's yaw range. 5 deg instead of 3 left the 400 validation renders' answers
   // where they were (Localize() within 1 / 2 / 4 m 67.2 / 76.0 / 83.2 % against 67.5 / 76.2 /
   // 82.5 %, citypose-eval-translation, the 4 sets pooled), though the heading the stage is given
-  // is 1 deg or more off in 31 % of them: where it is, the photo is hard for both stages.
+  // is 1 deg or more off in about a fifth of them.
   double max_yaw_change_deg = 3.0;
   // Residual pitch/roll of the orientation stage, refined as a row shift and slope of the
   // model intervals (PoseScorer::Score) and folded into the returned rotation. Off: 0 steps.
