@@ -62,7 +62,10 @@ struct PoseScorerOptions {
   // constant b added to log p - log(1 - p) (a prior for or against the model covering a pixel)
   // lost: b = +0.2 gave 75.8 / 80.8 / 84.5 % at the true rotation and 65.0 / 74.5 / 80.0 % for
   // Localize() within 1 / 2 / 4 m, b = -0.2 71.5 / 79.8 / 85.8 and 63.8 / 74.2 / 80.8 %, against
-  // 76.5 / 82.8 / 86.8 and 67.5 / 76.2 / 82.5 % (the 4 validation sets pooled).
+  // 76.5 / 82.8 / 86.8 and 67.5 / 76.2 / 82.5 % (the 4 validation sets pooled). Sharpening or
+  // flattening p first (p^k / (p^k + (1 - p)^k), before the clamp) did not help either: k = 2
+  // gave 76.8 / 82.2 / 87.0 and 66.8 / 77.5 / 83.2 %, k = 0.6 76.2 / 82.8 / 86.5 and 66.0 /
+  // 73.5 / 80.0 % (confidence not refitted).
   double min_probability = 0.02;
   double max_distance_m = 400.0;
   // Weight of the pixels below the horizon (upright rows under cy): the wall feet and the ground.
