@@ -67,9 +67,22 @@ struct Evaluation {
   int64_t sky_tp = 0;
 };
 
-// Returns the photo's own confusion, which `eval` also accumulates.
+// Per pixel of a label image (CV_32F): the distance to the nearest pixel on the other side of
+// its sky boundary. Depends on the labels only, so it is computed once per photo, not per
+// backend.
+cv::Mat SkyBoundaryDistance(const cv::Mat& truth) {
+  const cv::Mat truth_sky = truth == static_cast<uint8_t>(SegClass::kSky);
+  cv::Mat inside, outside;
+  cv::distanceTransform(truth_sky, inside, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+  cv::distanceTransform(~truth_sky, outside, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+  outside.copyTo(inside, ~truth_sky);
+  return inside;
+}
+
+// Returns the photo's own confusion, which `eval` also accumulates. `sky_distance` is
+// SkyBoundaryDistance(truth).
 SegmentationConfusion Score(const SegmentationResult& result, const cv::Mat& truth,
-                            Evaluation* eval) {
+                            const cv::Mat& sky_distance, Evaluation* eval) {
   const cv::Mat labels = result.LabelsAt(truth.size());
   StatusOr<FacadeProbabilityMap> served = FacadeProbabilityFromSegmentation(result, truth.size());
   if (served.ok() && !served->window_mask.empty()) {
@@ -83,21 +96,16 @@ SegmentationConfusion Score(const SegmentationResult& result, const cv::Mat& tru
     const uint8_t sky = static_cast<uint8_t>(SegClass::kSky);
     const cv::Mat truth_sky = truth == sky;
     const cv::Mat said_sky = labels == sky;
-    // Distance of each pixel to the nearest pixel of the other side of the labelled boundary.
-    cv::Mat inside, outside;
-    cv::distanceTransform(truth_sky, inside, cv::DIST_L2, cv::DIST_MASK_PRECISE);
-    cv::distanceTransform(~truth_sky, outside, cv::DIST_L2, cv::DIST_MASK_PRECISE);
     for (int y = 0; y < truth.rows; ++y) {
       const uint8_t* t = truth_sky.ptr<uint8_t>(y);
       const uint8_t* l = said_sky.ptr<uint8_t>(y);
-      const float* din = inside.ptr<float>(y);
-      const float* dout = outside.ptr<float>(y);
+      const float* dist = sky_distance.ptr<float>(y);
       for (int x = 0; x < truth.cols; ++x) {
         if ((t[x] != 0) == (l[x] != 0)) {
           eval->sky_tp += t[x] != 0;
           continue;
         }
-        const double d = t[x] != 0 ? din[x] : dout[x];
+        const double d = dist[x];
         const int band =
             static_cast<int>(std::lower_bound(kSkyBandEdges.begin(), kSkyBandEdges.end(), d) -
                              kSkyBandEdges.begin());
@@ -269,6 +277,7 @@ int main(int argc, char** argv) {
       std::cerr << "citypose-eval-seg: " << photo.status().ToString() << "\n";
       return 1;
     }
+    const cv::Mat sky_distance = SkyBoundaryDistance(photo->labels);
     if (timing_photo.empty())
       cv::resize(photo->bgr, timing_photo, {1024, 768}, 0, 0, cv::INTER_LINEAR);
     for (size_t s = 0; s < segmenters.size(); ++s) {
@@ -279,7 +288,7 @@ int main(int argc, char** argv) {
                   << result.status().ToString() << "\n";
         return 1;
       }
-      const SegmentationConfusion c = Score(*result, photo->labels, &evals[s]);
+      const SegmentationConfusion c = Score(*result, photo->labels, sky_distance, &evals[s]);
       if (per_photo.is_open()) {
         per_photo << (*stems)[i] << ',' << segmenters[s]->name() << ',' << c.total();
         for (SegClass k :

@@ -99,7 +99,7 @@ RidgeCorrection CorrectAcrossRidge(const Eigen::Vector2d& sensor_position,
   if (!options.enabled || !(confidence >= options.min_confidence) || !sensor_position.allFinite() ||
       !most_likely.allFinite() || !curvature.allFinite() ||
       !(sensor_accuracy_m > 0.0 && std::isfinite(sensor_accuracy_m)) ||
-      !(calibration.temperature > 0.0)) {
+      !calibration.IsValid(nullptr)) {
     return out;
   }
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(0.5 * (curvature + curvature.transpose()));

@@ -681,7 +681,7 @@ TEST(TranslationTest, LocalizeRecoversSeededPosesWithTheEstimatedRotation) {
         RotationAngleBetweenDeg(result->world_from_cam, s.scene.truth.world_from_cam);
     if (result->status == LocalizeStatus::kLocalized) {
       ++localized;
-      if (result->counters.at("ridgeCorrection") > 0.0) {
+      if (result->position_correction == PositionCorrection::kAcrossFacade) {
         // Unsure of the place, corrected across the one façade it pins: nearer than the fix,
         // and the fix's sigma left along the façade.
         EXPECT_LT(error, s.view.sensor_position_error_m)
