@@ -5,7 +5,7 @@
 // the sky errors by their distance from the labelled sky boundary (how much of the sky IoU's gap
 // lies within a few pixels of hand-drawn polygon edges, and how much is whole regions).
 //
-//   citypose-eval-seg [--data DIR] [--model FILE] [--enet-model FILE] [--backends patch,enet]
+//   citypose-eval-seg [--data DIR] [--model FILE] [--enet-model FILE] [--cnn-model FILE] [--backends patch,cnn,enet]
 //                     [--limit N] [--enet-limit N] [--timing-runs N] [--per-photo CSV]
 //
 // --per-photo writes one row per photo and backend (IoU of façade, sky, vegetation, ground,
@@ -33,6 +33,7 @@
 #include "core/base/allocator.h"
 #include "core/estimate/segmenter_probability.h"
 #include "core/vision/enet_segmenter.h"
+#include "core/vision/cnn_segmenter.h"
 #include "core/vision/patch_classifier_segmenter.h"
 #include "core/vision/segmentation_data.h"
 
@@ -165,6 +166,7 @@ int main(int argc, char** argv) {
   std::string model = std::string(CITYPOSE_SOURCE_DIR) + "/" + kDefaultPatchModelRelativePath;
   std::string enet_model =
       std::string(CITYPOSE_SOURCE_DIR) + "/../shared/data/models/enet-cityscapes/enet-model.net";
+  std::string cnn_model = std::string(CITYPOSE_SOURCE_DIR) + "/" + kDefaultCnnModelRelativePath;
   std::string backends = "patch,enet";
   std::string scenes_dir, per_photo_path;
   int limit = 0, enet_limit = 0, timing_runs = 20;
@@ -177,8 +179,9 @@ int main(int argc, char** argv) {
   desc.add_options()("help,h", "this help")("data", po::value(&data_dir),
                                             "LabelMeFacade directory")("model", po::value(&model),
                                                                        "patch segmenter model")(
-      "enet-model", po::value(&enet_model), "ENet Torch7 model")("backends", po::value(&backends),
-                                                                 "comma-separated: patch, enet")(
+      "enet-model", po::value(&enet_model), "ENet Torch7 model")(
+      "cnn-model", po::value(&cnn_model), "CNN segmenter ONNX model")(
+      "backends", po::value(&backends), "comma-separated: patch, cnn, enet")(
       "limit", po::value(&limit), "score only the first N val photos (0 = all 400)")(
       "enet-limit", po::value(&enet_limit),
       "score ENet on only the first N of those (it takes about 1 s a photo; 0 = same as --limit)")(
@@ -237,6 +240,16 @@ int main(int argc, char** argv) {
       options.sky_colour_power = sky_power;
       options.vegetation_colour_power = vegetation_power;
       auto s = PatchClassifierSegmenter::Create(options);
+      if (!s.ok()) {
+        std::cerr << "citypose-eval-seg: " << s.status().ToString() << "\n";
+        return 1;
+      }
+      segmenters.push_back(std::move(s).value());
+      photo_limits.push_back(static_cast<int>(stems->size()));
+    } else if (b == "cnn") {
+      CnnSegmenterOptions options;
+      options.model_path = cnn_model;
+      auto s = CnnSegmenter::Create(options);
       if (!s.ok()) {
         std::cerr << "citypose-eval-seg: " << s.status().ToString() << "\n";
         return 1;

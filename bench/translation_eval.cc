@@ -115,11 +115,12 @@ int Run(int argc, char** argv) {
                  argv[0]);
     return 2;
   }
-  // --segmenter MODEL: p(façade) from the patch segmenter instead of the label image.
+  // --segmenter MODEL: p(façade) from that model's segmenter (patch classifier, or the CNN for
+  // an .onnx file) instead of the label image.
   std::shared_ptr<const Segmenter> segmenter;
   if (!segmenter_model.empty()) {
     StatusOr<std::shared_ptr<const Segmenter>> created =
-        CreatePatchClassifierForTranslation(segmenter_model);
+        CreateSegmenterForTranslation(segmenter_model);
     if (!created.ok()) {
       std::fprintf(stderr, "%s\n", created.status().ToString().c_str());
       return 1;
@@ -184,10 +185,13 @@ int Run(int argc, char** argv) {
             : WorldFromCamFromHeadingPitchRoll(
                   {static_cast<double>(truth["orientation"]["headingDeg"]) + offset_deg,
                    truth["orientation"]["pitchDeg"], truth["orientation"]["rollDeg"]});
+    LocalizerOptions options;
+    // The real wiring (provider and that segmenter's confidence calibration); the true-rotation
+    // run below uses the same translation options and the same provider.
+    if (segmenter != nullptr) UseSegmenter(segmenter, &options);
     FacadeProbabilityMap prob = FacadeProbabilityFromLabels(label);
     if (segmenter != nullptr) {
-      StatusOr<FacadeProbabilityMap> from_segmenter =
-          MakeSegmenterProbabilityProvider(segmenter)(image);
+      StatusOr<FacadeProbabilityMap> from_segmenter = options.facade_probability(image);
       if (!from_segmenter.ok()) {
         std::fprintf(stderr, "%s: %s\n", stem.c_str(), from_segmenter.status().ToString().c_str());
         continue;
@@ -199,10 +203,6 @@ int Run(int argc, char** argv) {
     row.name = stem;
     row.sensor_m = GeodesicDistanceM(query.sensor.position, truth_ll);
     row.sensor_rot_deg = RotationAngleBetweenDeg(query.sensor.world_from_cam, truth_r);
-    LocalizerOptions options;
-    // The real wiring (provider and that segmenter's confidence calibration); the true-rotation
-    // run below uses the same translation options.
-    if (segmenter != nullptr) UseSegmenter(segmenter, &options);
     StatusOr<LocalMap> local =
         city->QueryNeighbourhood(query.sensor.position, options.translation.map_radius_m);
     if (!local.ok()) continue;

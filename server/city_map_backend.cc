@@ -38,7 +38,7 @@ StatusOr<std::unique_ptr<CityMapBackend>> CityMapBackend::FromSource(
   CityMapBackendOptions options = given;
   if (!options.facade_model.empty()) {
     StatusOr<std::shared_ptr<const Segmenter>> segmenter =
-        CreatePatchClassifierForTranslation(options.facade_model);
+        CreateSegmenterForTranslation(options.facade_model);
     if (!segmenter.ok()) return segmenter.status();
     // One segmenter (thread-safe, immutable after Create) serves every worker.
     UseSegmenter(std::move(segmenter).value(), &options.localizer);

@@ -4,7 +4,7 @@
 // paper's own figures.
 //
 //   citypose-eval --map FILE --scenes DIR [--out DIR] [--limit N] [--worst K] [--threads N]
-//                 [--facade none|labels|patch] [--segmenter-model FILE]
+//                 [--facade none|labels|patch|cnn] [--segmenter-model FILE]
 //
 // Every scene goes through Localize() in-process, the entry point the server's workers call, so
 // what is measured here is what the service answers. Bad scenes (missing files, broken JSON, no
@@ -15,8 +15,9 @@
 // --facade says where the translation stage's p(façade) comes from: "none" (no classifier, as a
 // server started without one: the sensor position is kept) or "labels" (each scene's
 // NAME_label.png, an oracle segmenter: the translation stage's accuracy without segmentation
-// errors) or "patch" (the repository's patch classifier, models/patch_segmenter.yml.gz unless
-// --segmenter-model says otherwise, run inside Localize as a configured server would).
+// errors) or "patch" / "cnn" (the repository's patch classifier, models/patch_segmenter.yml.gz,
+// or its CNN segmenter, models/cnn_segmenter.onnx, unless --segmenter-model says otherwise; run
+// inside Localize as a configured server would).
 
 #include <algorithm>
 #include <atomic>
@@ -67,8 +68,8 @@ struct EvalOptions {
   int limit = 0;                // 0: all scenes
   int worst = 6;                // triptychs written
   int threads = 1;              // > 1 runs scenes concurrently (timings then include contention)
-  std::string facade = "none";  // "none", "labels" or "patch", see the file comment
-  std::string segmenter_model;  // --facade patch; empty: the repository's model
+  std::string facade = "none";  // "none", "labels", "patch" or "cnn", see the file comment
+  std::string segmenter_model;  // --facade patch / cnn; empty: the repository's model
 
   bool IsValid(std::string* error) const {
     if (map_path.empty() || scenes_dir.empty()) {
@@ -79,8 +80,8 @@ struct EvalOptions {
       *error = "--limit and --worst must be >= 0";
       return false;
     }
-    if (facade != "none" && facade != "labels" && facade != "patch") {
-      *error = "--facade must be none, labels or patch";
+    if (facade != "none" && facade != "labels" && facade != "patch" && facade != "cnn") {
+      *error = "--facade must be none, labels, patch or cnn";
       return false;
     }
     if (threads < 1 || threads > 64) {
@@ -372,9 +373,11 @@ int Run(int argc, char** argv) {
       "scenes run concurrently (timings are per call, so > 1 inflates them)");
   add("facade", po::value(&opt.facade)->default_value(opt.facade),
       "p(facade) for the translation stage: none (sensor position kept) or labels "
-      "(NAME_label.png as an oracle segmenter) or patch (the patch classifier)");
+      "(NAME_label.png as an oracle segmenter) or patch (the patch classifier) or cnn (the CNN "
+      "segmenter)");
   add("segmenter-model", po::value(&opt.segmenter_model),
-      "patch classifier model (default: the repository's models/patch_segmenter.yml.gz)");
+      "segmenter model, .onnx for the CNN (default: the repository's "
+      "models/patch_segmenter.yml.gz or models/cnn_segmenter.onnx)");
   po::variables_map vm;
   if (auto exit_code = citypose::ParseCommandLine("citypose-eval", argc, argv, desc, &vm)) {
     return *exit_code;
@@ -413,11 +416,12 @@ int Run(int argc, char** argv) {
                names->size(), opt.scenes_dir.c_str());
 
   LocalizerOptions localizer;
-  if (opt.facade == "patch") {
-    StatusOr<std::shared_ptr<const Segmenter>> segmenter = CreatePatchClassifierForTranslation(
-        opt.segmenter_model.empty()
-            ? std::string(CITYPOSE_SOURCE_DIR) + "/" + kDefaultPatchModelRelativePath
-            : opt.segmenter_model);
+  if (opt.facade == "patch" || opt.facade == "cnn") {
+    const char* shipped =
+        opt.facade == "patch" ? kDefaultPatchModelRelativePath : kDefaultCnnModelRelativePath;
+    StatusOr<std::shared_ptr<const Segmenter>> segmenter = CreateSegmenterForTranslation(
+        opt.segmenter_model.empty() ? std::string(CITYPOSE_SOURCE_DIR) + "/" + shipped
+                                    : opt.segmenter_model);
     if (!segmenter.ok()) {
       std::cerr << "citypose-eval: " << segmenter.status().ToString() << "\n";
       return 1;
@@ -479,6 +483,7 @@ int Run(int argc, char** argv) {
               names->size(), evaluated, bad,
               opt.facade == "labels"  ? "label images (oracle)"
               : opt.facade == "patch" ? "patch classifier"
+              : opt.facade == "cnn"   ? "CNN segmenter"
                                       : "none (no classifier)");
   if (other_map > 0) {
     std::printf("note: %zu scenes name another map file than %s (fine for a pack built from it)\n",

@@ -1,4 +1,4 @@
-// citypose-segment PHOTO --out LABELS.png [--backend patch|enet] [--model FILE] [--overlay OUT.jpg]
+// citypose-segment PHOTO --out LABELS.png [--backend patch|cnn|enet] [--model FILE] [--overlay OUT.jpg]
 // writes the class-id image of DESIGN.md §4 (uint8: 0 other, 1 façade, 2 sky, 3 roof,
 // 4 vegetation, 5 ground, 6 window) at the photo's size, so any labelled photo can be scored.
 
@@ -12,6 +12,7 @@
 
 #include "core/base/allocator.h"
 #include "core/base/command_line.h"
+#include "core/vision/cnn_segmenter.h"
 #include "core/vision/enet_segmenter.h"
 #include "core/vision/patch_classifier_segmenter.h"
 
@@ -25,9 +26,10 @@ int main(int argc, char** argv) {
   desc.add_options()("help,h", "this help")("photo", po::value(&photo_path)->required(),
                                             "photo (JPEG/PNG)")("out", po::value(&out)->required(),
                                                                 "class-id PNG to write")(
-      "backend", po::value(&backend)->default_value("patch"), "patch | enet")(
+      "backend", po::value(&backend)->default_value("patch"), "patch | cnn | enet")(
       "model", po::value(&model),
-      "model file (default: the repository's models/patch_segmenter.yml.gz, or the shared ENet)")(
+      "model file (default: the repository's models/patch_segmenter.yml.gz or "
+      "models/cnn_segmenter.onnx, or the shared ENet)")(
       "overlay", po::value(&overlay), "also write a colour overlay (JPEG/PNG)");
   po::positional_options_description positional;
   positional.add("photo", 1);
@@ -48,6 +50,16 @@ int main(int argc, char** argv) {
       return 1;
     }
     segmenter = std::move(created).value();
+  } else if (backend == "cnn") {
+    CnnSegmenterOptions options;
+    options.model_path =
+        model.empty() ? std::string(CITYPOSE_SOURCE_DIR) + "/" + kDefaultCnnModelRelativePath : model;
+    auto created = CnnSegmenter::Create(options);
+    if (!created.ok()) {
+      std::cerr << "citypose-segment: " << created.status().ToString() << "\n";
+      return 1;
+    }
+    segmenter = std::move(created).value();
   } else if (backend == "enet") {
     EnetOptions options;
     options.model_path = model.empty() ? std::string(CITYPOSE_SOURCE_DIR) +
@@ -60,7 +72,7 @@ int main(int argc, char** argv) {
     }
     segmenter = std::move(created).value();
   } else {
-    std::cerr << "citypose-segment: --backend must be patch or enet\n";
+    std::cerr << "citypose-segment: --backend must be patch, cnn or enet\n";
     return 2;
   }
   cv::Mat photo;

@@ -77,6 +77,20 @@ StatusOr<std::shared_ptr<const Segmenter>> CreatePatchClassifierForTranslation(
   return std::shared_ptr<const Segmenter>(std::move(segmenter).value());
 }
 
+StatusOr<std::shared_ptr<const Segmenter>> CreateSegmenterForTranslation(
+    const std::string& model_path) {
+  const std::string suffix = ".onnx";
+  if (model_path.size() >= suffix.size() &&
+      model_path.compare(model_path.size() - suffix.size(), suffix.size(), suffix) == 0) {
+    CnnSegmenterOptions options;
+    options.model_path = model_path;
+    StatusOr<std::unique_ptr<CnnSegmenter>> segmenter = CnnSegmenter::Create(options);
+    if (!segmenter.ok()) return segmenter.status();
+    return std::shared_ptr<const Segmenter>(std::move(segmenter).value());
+  }
+  return CreatePatchClassifierForTranslation(model_path);
+}
+
 TranslationConfidenceCalibration PatchClassifierConfidenceCalibration() {
   TranslationConfidenceCalibration c;
   // citypose-fit-confidence on 350 renders of maps no evaluation uses (models/README.md), with
@@ -90,6 +104,30 @@ TranslationConfidenceCalibration PatchClassifierConfidenceCalibration() {
   // gate of 0.6 on the same scenes.
   c.weights = {-1.716, 1.153, 0.109, -0.127, -1.051, 0.039, 0.438};
   c.min_confidence = 0.5;
+  return c;
+}
+
+TranslationConfidenceCalibration CnnSegmenterConfidenceCalibration() {
+  TranslationConfidenceCalibration c;
+  // citypose-fit-confidence on the patch classifier's 350 fitting renders (models/README.md),
+  // the CNN served at 256x192: 296 most likely positions within 2 m; at 0.5 there 302
+  // localized, 72.9 / 83.7 / 88.3 % of the answers within 1 / 2 / 4 m, 0.3 % worse than the
+  // sensor (the patch classifier on the same renders: 306, 70.9 / 83.4 / 88.6 %, 1.1 %). The
+  // gate is picked by the patch classifier's rule (the lowest with at most 1 % of the answers
+  // worse than the sensor by more than 1 m) on the 400 validation scenes: at 0.5, 67.0 / 76.5 /
+  // 82.2 % within 1 / 2 / 4 m, 1.0 % (2.0 % by any amount); at 0.4, 68.0 / 78.0 / 84.0 % and
+  // 1.8 %.
+  c.weights = {-0.697, 1.325, 0.073, -0.282, -0.964, -0.522, 0.233};
+  c.min_confidence = 0.5;
+  return c;
+}
+
+PositionUncertaintyCalibration CnnSegmenterUncertaintyCalibration() {
+  // The same fit: of the 296 most likely positions within 2 m, 63.5 / 85.8 / 95.6 % inside
+  // their 1 / 2 / 3-sigma ellipses.
+  PositionUncertaintyCalibration c;
+  c.temperature = 3652.0;
+  c.floor_m = 0.25;
   return c;
 }
 
@@ -134,6 +172,17 @@ void UseSegmenter(std::shared_ptr<const Segmenter> segmenter, LocalizerOptions* 
     // 74.0 %, a 0.15 deg step within 1 deg 58.5 / 68.3 / 73.8 %; again with the 4x maps and the
     // alternative headings (67.0 / 76.0 / 81.3 % off): 61.0 / 71.3 / 78.8 and 62.5 / 73.0 /
     // 79.5 %.
+    options->translation.refine_tilt_step_deg = 0.0;
+  }
+  if (segmenter != nullptr && segmenter->name() == "cnn") {
+    options->translation.confidence = CnnSegmenterConfidenceCalibration();
+    options->translation.uncertainty = CnnSegmenterUncertaintyCalibration();
+    // The residual pitch and roll step is off for it too. The 4 validation sets pooled
+    // (citypose-eval-translation, most likely position at the true rotation within 1 / 2 / 4 m,
+    // the CNN at 192x144 with its maps snapped to edges at 2x): 73.2 / 84.2 / 88.0 % off against
+    // 70.8 / 83.0 / 90.0 % with the 0.3 deg step. Its wall feet are not the patch classifier's:
+    // at 256x192, a below-horizon weight of 0.5 gave 76.0 / 87.2 / 91.0 % against 77.2 / 87.8 /
+    // 90.5 % at the default 1.0, so it keeps the default.
     options->translation.refine_tilt_step_deg = 0.0;
   }
   options->facade_probability =

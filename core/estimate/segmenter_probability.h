@@ -16,6 +16,7 @@
 #include "core/estimate/localizer.h"
 #include "core/estimate/position_uncertainty.h"
 #include "core/estimate/translation.h"
+#include "core/vision/cnn_segmenter.h"
 #include "core/vision/patch_classifier_segmenter.h"
 #include "core/vision/segmenter.h"
 
@@ -61,6 +62,12 @@ FacadeProbabilityProvider MakeSegmenterProbabilityProvider(
 StatusOr<std::shared_ptr<const Segmenter>> CreatePatchClassifierForTranslation(
     const std::string& model_path);
 
+// The segmenter a model file is for, loaded for the translation stage: an ONNX file (".onnx")
+// is the CNN segmenter (core/vision/cnn_segmenter.h), anything else the patch classifier as
+// above. Lets every tool take one --segmenter MODEL flag for either backend.
+StatusOr<std::shared_ptr<const Segmenter>> CreateSegmenterForTranslation(
+    const std::string& model_path);
+
 // The translation confidence calibration of the shipped patch classifier
 // (models/patch_segmenter.yml.gz), fitted with `citypose-fit-confidence` on
 // rendered scenes of maps no evaluation uses (models/README.md has the command and the fit).
@@ -68,6 +75,10 @@ StatusOr<std::shared_ptr<const Segmenter>> CreatePatchClassifierForTranslation(
 TranslationConfidenceCalibration PatchClassifierConfidenceCalibration();
 // Its error-ellipse calibration (position_uncertainty.h), from the same fit and the same rule.
 PositionUncertaintyCalibration PatchClassifierUncertaintyCalibration();
+
+// The same two for the shipped CNN segmenter (models/cnn_segmenter.onnx), fitted the same way.
+TranslationConfidenceCalibration CnnSegmenterConfidenceCalibration();
+PositionUncertaintyCalibration CnnSegmenterUncertaintyCalibration();
 
 // Configures `options` to run `segmenter` for the translation stage: the provider above, and
 // what is known of that kind of segmenter ("patch": the confidence and ellipse calibrations above

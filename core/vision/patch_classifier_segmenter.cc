@@ -1181,23 +1181,8 @@ StatusOr<SegmentationResult> PatchClassifierSegmenter::Segment(const cv::Mat& bg
     cv::Mat colours;
     cv::resize(features.working_bgr, colours, served, 0, 0, cv::INTER_AREA);
     if (factor > 0) {
-      const cv::Size fine = served;
-      cv::Mat guide;
-      colours.convertTo(guide, CV_32F, 1.0 / 255.0);
-      cv::Ptr<cv::ximgproc::GuidedFilter> filter =
-          cv::ximgproc::createGuidedFilter(guide, factor, options_.edge_refinement_eps);
-      cv::Mat sum = cv::Mat::zeros(fine, CV_32F);
-      for (cv::Mat& m : maps) {
-        cv::Mat up;
-        cv::resize(m, up, fine, 0, 0, cv::INTER_LINEAR);
-        filter->filter(up, m);
-        // The filter is affine per window, so it can overshoot [0, 1] at strong edges.
-        cv::max(m, 0.0, m);
-        sum += m;
-      }
-      cv::max(sum, 1e-6, sum);
-      for (cv::Mat& m : maps) cv::divide(m, sum, m);
-      result.working_size = fine;
+      SnapProbabilitiesToEdges(colours, factor, options_.edge_refinement_eps, maps);
+      result.working_size = served;
     }
     // Forest outputs 2 and 3: sky, vegetation (a power of 0 is a no-op).
     RefineClassByColour(colours, 2, options_.sky_colour_power, maps);

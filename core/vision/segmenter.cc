@@ -2,6 +2,7 @@
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
+#include <opencv2/ximgproc/edge_filter.hpp>
 
 namespace citypose {
 
@@ -67,6 +68,23 @@ cv::Mat ArgmaxLabels(const std::array<cv::Mat, kNumSegClasses>& probabilities,
     }
   }
   return labels;
+}
+
+void SnapProbabilitiesToEdges(const cv::Mat& guide_bgr, int radius, double eps,
+                              std::span<cv::Mat> maps) {
+  cv::Mat guide;
+  guide_bgr.convertTo(guide, CV_32F, 1.0 / 255.0);
+  cv::Ptr<cv::ximgproc::GuidedFilter> filter = cv::ximgproc::createGuidedFilter(guide, radius, eps);
+  cv::Mat sum = cv::Mat::zeros(guide_bgr.size(), CV_32F);
+  for (cv::Mat& m : maps) {
+    cv::Mat up;
+    cv::resize(m, up, guide_bgr.size(), 0, 0, cv::INTER_LINEAR);
+    filter->filter(up, m);
+    cv::max(m, 0.0, m);
+    sum += m;
+  }
+  cv::max(sum, 1e-6, sum);
+  for (cv::Mat& m : maps) cv::divide(m, sum, m);
 }
 
 cv::Vec3b SegClassColor(int label_id) {

@@ -10,6 +10,7 @@
 #include <array>
 #include <cstdint>
 #include <opencv2/core/mat.hpp>
+#include <span>
 #include <string>
 
 #include "core/base/status.h"
@@ -61,6 +62,15 @@ struct SegmentationResult {
 // p(window) > p(façade) / 2). Shared by every backend so they label the same way.
 cv::Mat ArgmaxLabels(const std::array<cv::Mat, kNumSegClasses>& probabilities,
                      const cv::Mat& window_probability);
+
+// Snaps class maps to the photo's colour edges: each map (CV_32F, any one size) is upsampled to
+// the guide's size and filtered with a guided filter (He et al., ECCV 2010; OpenCV ximgproc)
+// of `radius` px and regulariser `eps` (colours in [0, 1]: edges weaker than about sqrt(eps)
+// are smoothed over), clamped at 0 (the filter is affine per window and can overshoot at strong
+// edges) and renormalised to sum to 1. `guide_bgr` is the photo as 8-bit BGR at the wanted size.
+// For segmenters whose maps are coarser than the boundaries eq. 10 is decided on.
+void SnapProbabilitiesToEdges(const cv::Mat& guide_bgr, int radius, double eps,
+                              std::span<cv::Mat> maps);
 
 // A colour per label id (BGR) for overlays; the LabelMeFacade palette where classes match.
 cv::Vec3b SegClassColor(int label_id);
