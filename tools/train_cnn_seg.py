@@ -36,8 +36,8 @@ LMF_COLOURS = {
 }
 
 # Input normalisation; core/vision/cnn_segmenter.cc applies the same (RGB, x / 255, minus mean,
-# over std). Stored in the model's metadata is not possible in ONNX through OpenCV, so the two
-# must agree: the C++ side checks the model's input shape only.
+# over std: CnnSegmenterOptions::mean / stddev). OpenCV's dnn cannot read ONNX metadata, so the
+# two must be kept in agreement by hand.
 MEAN, STD = 0.45, 0.25
 
 
@@ -171,8 +171,10 @@ def main():
     ap.add_argument('--renders-per-epoch', type=int, default=200)
     ap.add_argument('--batch', type=int, default=8)
     ap.add_argument('--crop', type=int, default=128, help='training crop side (multiple of 16)')
-    ap.add_argument('--width', type=int, default=192, help='serving long side (multiple of 16)')
-    ap.add_argument('--height', type=int, default=144, help='serving short side (multiple of 16)')
+    ap.add_argument('--width', type=int, default=192,
+                    help='long side of the training scale (crops are cut from the image zoomed to '
+                         '0.9-1.5 times it), of the ONNX export and of --val (multiple of 16)')
+    ap.add_argument('--height', type=int, default=144, help='short side of that scale')
     ap.add_argument('--channels', default='8,16,32,64,96')
     ap.add_argument('--lr', type=float, default=3e-3)
     ap.add_argument('--threads', type=int, default=2)

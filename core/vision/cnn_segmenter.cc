@@ -64,10 +64,6 @@ bool CnnSegmenterOptions::IsValid(std::string* error) const {
   if (!std::isfinite(mean) || !(stddev > 0.0) || !std::isfinite(stddev)) {
     return fail("cnn mean must be finite and stddev positive");
   }
-  if (edge_refinement_factor < 0 || edge_refinement_factor > 8 ||
-      !(edge_refinement_eps > 0.0 && edge_refinement_eps < 1.0)) {
-    return fail("cnn edge_refinement_factor must be in [0, 8] and edge_refinement_eps in (0, 1)");
-  }
   return true;
 }
 
@@ -155,15 +151,6 @@ StatusOr<SegmentationResult> CnnSegmenter::Segment(const cv::Mat& bgr) const {
     SegmentationResult result;
     result.input_size = bgr.size();
     result.working_size = size;
-    if (options_.edge_refinement_factor > 0) {
-      result.working_size = size * options_.edge_refinement_factor;
-      cv::Mat guide;
-      cv::resize(
-          colour, guide, result.working_size, 0, 0,
-          result.working_size.area() < colour.size().area() ? cv::INTER_AREA : cv::INTER_LINEAR);
-      SnapProbabilitiesToEdges(guide, options_.edge_refinement_factor, options_.edge_refinement_eps,
-                               maps);
-    }
     const int window = static_cast<int>(SegClass::kWindow);
     for (int c = 0; c < kNumSegClasses; ++c) result.probabilities[c] = maps[c];
     // A window is façade surface: p(façade) counts it, window_probability says how much.

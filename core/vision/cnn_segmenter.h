@@ -7,8 +7,7 @@
 // and how it measures against the patch classifier.
 //
 // The net sees the photo resized to a fixed landscape size (portrait photos: that size
-// transposed); its output is the class maps at that size, which is the working resolution
-// (or a multiple of it, with the edge refinement below).
+// transposed); its output is the class maps at that size, which is the working resolution.
 
 #include <memory>
 #include <opencv2/core/mat.hpp>
@@ -21,17 +20,15 @@ namespace citypose {
 
 struct CnnSegmenterOptions {
   std::string model_path;  // ONNX, input 1 x 3 x H x W (RGB), output 1 x 7 x H x W logits
-  // The net's input for landscape photos (portrait ones get it transposed). Must be what the
-  // model was trained for (train_cnn_seg.py --width / --height): the input's sides must be
-  // multiples of 16 for its four poolings.
+  // The net's input for landscape photos (portrait ones get it transposed); sides multiples of
+  // 16 for its four poolings. Keep it within the scales the model was trained at (the trainer's
+  // crops come from the image at 0.9-1.5 times --width x --height: 192x144 for the shipped
+  // file). 256x192 is what the shipped file measured best at for positions, for about 40 ms a
+  // photo (320x240: no better, 60 ms; models/README.md).
   cv::Size input_size = {256, 192};
   // Input normalisation of the trainer (train_cnn_seg.py MEAN, STD): (x / 255 - mean) / std.
   double mean = 0.45;
   double stddev = 0.25;
-  // With a factor N > 0 the maps are served at N times the net's size, snapped to the photo's
-  // colour edges (SnapProbabilitiesToEdges, radius N px, this eps); 0 serves the net's output.
-  int edge_refinement_factor = 0;
-  double edge_refinement_eps = 0.01;
 
   bool IsValid(std::string* error) const;
 };

@@ -246,6 +246,33 @@ TEST(ServerProcessTest, SigintWhenIdleExitsZeroAndBadFlagsDoNot) {
   EXPECT_FALSE(missing_map.Start({"--map", "/nonexistent/city.osm"}));
 }
 
+// The server with the CNN segmenter as its --facade-model (an .onnx file): it starts, answers a
+// real request with the segmentation stage run; a damaged .onnx file stops it at start-up with
+// the file named, before it listens.
+TEST(ServerProcessTest, CnnFacadeModelServesAndADamagedOneRefusesToStart) {
+  ServerProcess server;
+  ASSERT_TRUE(server.Start(
+      {"--workers", "1", "--facade-model", CITYPOSE_SOURCE_DIR "/models/cnn_segmenter.onnx"}))
+      << server.log();
+  const std::string body = ReadFile(CITYPOSE_SOURCE_DIR "/proto/examples/localize_request.json");
+  auto reply =
+      Fetch(server.port(), "POST", "/v1/localize", {{"Content-Type", "application/json"}}, body);
+  ASSERT_TRUE(reply.has_value());
+  EXPECT_EQ(reply->status, 200) << reply->body;
+  v1::LocalizeResponse response;
+  EXPECT_TRUE(ParsesAs(reply->body, &response));
+  EXPECT_THAT(reply->body, HasSubstr("\"segmentation\":"));
+  EXPECT_EQ(server.Stop(SIGTERM), 0) << server.log();
+
+  ServerProcess damaged;
+  const fs::path bad =
+      fs::path(::testing::TempDir()) / ("citypose_damaged_" + std::to_string(getpid()) + ".onnx");
+  std::ofstream(bad) << "not a network\n";
+  EXPECT_FALSE(damaged.Start({"--facade-model", bad.string()}));
+  EXPECT_THAT(damaged.log(), HasSubstr(bad.string()));
+  fs::remove(bad);
+}
+
 // citypose-client, the binary, against the real server: a phone photo whose EXIF holds the
 // sensor pose (written by hand in the EXIF layout, as a phone would), with an API key.
 TEST(ServerProcessTest, CityposeClientSendsAPhotoWithItsExifPose) {
