@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "core/vision/segmentation_data.h"
+#include "core/vision/segmenter_testing.h"
 
 namespace citypose {
 namespace {
@@ -35,50 +36,17 @@ std::unique_ptr<CnnSegmenter> LoadCommitted() {
   return segmenter.ok() ? std::move(segmenter).value() : nullptr;
 }
 
-// Blue sky over a wall with dark windows over grey ground.
-cv::Mat StreetLike(cv::Size size) {
-  cv::Mat image(size, CV_8UC3);
-  const int sky_end = size.height / 4, wall_end = size.height * 3 / 4;
-  image.rowRange(0, sky_end).setTo(cv::Scalar(225, 180, 140));
-  image.rowRange(sky_end, wall_end).setTo(cv::Scalar(70, 90, 150));
-  for (int y = sky_end + 10; y < wall_end - 30; y += 60) {
-    for (int x = 20; x < size.width - 40; x += 70) {
-      cv::rectangle(image, cv::Rect(x, y, 35, 40), cv::Scalar(40, 40, 40), cv::FILLED);
-    }
-  }
-  image.rowRange(wall_end, size.height).setTo(cv::Scalar(110, 110, 110));
-  return image;
-}
-
 TEST(CnnSegmenterTest, CommittedModelLoadsAndPredictsBothOrientations) {
   auto segmenter = LoadCommitted();
   ASSERT_NE(segmenter, nullptr);
   EXPECT_EQ(segmenter->name(), "cnn");
   for (cv::Size size : {cv::Size(1024, 768), cv::Size(300, 700), cv::Size(64, 48)}) {
-    const cv::Mat photo = StreetLike(size);
+    const cv::Mat photo = StreetLikePhoto(size);
     StatusOr<SegmentationResult> result = segmenter->Segment(photo);
     ASSERT_TRUE(result.ok()) << result.status().ToString();
-    EXPECT_EQ(result->input_size, size);
     EXPECT_EQ(result->working_size,
               size.width >= size.height ? cv::Size(256, 192) : cv::Size(192, 256));
-    cv::Mat sum = cv::Mat::zeros(result->working_size, CV_32F);
-    for (const cv::Mat& p : result->probabilities) {
-      ASSERT_EQ(p.size(), result->working_size);
-      ASSERT_EQ(p.type(), CV_32F);
-      sum += p;
-    }
-    double lo = 0.0, hi = 0.0;
-    cv::minMaxLoc(sum, &lo, &hi);
-    EXPECT_NEAR(lo, 1.0, 1e-4);
-    EXPECT_NEAR(hi, 1.0, 1e-4);
-    const cv::Mat excess = result->window_probability - result->probability(SegClass::kFacade);
-    cv::minMaxLoc(excess, &lo, &hi);
-    EXPECT_LE(hi, 1e-5) << "p(window) must be part of p(facade)";
-    const cv::Mat labels = result->LabelsAt(size);
-    ASSERT_EQ(labels.size(), size);
-    const cv::Mat sky = result->ProbabilityAt(SegClass::kSky, size);
-    EXPECT_GT(cv::mean(sky.rowRange(0, size.height / 8))[0],
-              cv::mean(sky.rowRange(size.height * 7 / 8, size.height))[0]);
+    ExpectWellFormedStreetSegmentation(*result, size);
   }
 }
 
@@ -86,7 +54,7 @@ TEST(CnnSegmenterTest, CommittedModelLoadsAndPredictsBothOrientations) {
 TEST(CnnSegmenterTest, ConcurrentCallsMatchSerial) {
   auto segmenter = LoadCommitted();
   ASSERT_NE(segmenter, nullptr);
-  const cv::Mat landscape = StreetLike({640, 480}), portrait = StreetLike({480, 640});
+  const cv::Mat landscape = StreetLikePhoto({640, 480}), portrait = StreetLikePhoto({480, 640});
   StatusOr<SegmentationResult> serial_l = segmenter->Segment(landscape);
   StatusOr<SegmentationResult> serial_p = segmenter->Segment(portrait);
   ASSERT_TRUE(serial_l.ok() && serial_p.ok());
@@ -156,28 +124,13 @@ constexpr double kFacadeFloor = 0.60;  // measured 0.658
 constexpr double kSkyFloor = 0.58;     // measured 0.643
 
 TEST(CnnSegmenterTest, FacadeIoUOnRealLabelledPhotos) {
-  const std::string dir = std::string(CITYPOSE_SHARED_DATA_DIR) + "/segmentation/labelmefacade";
-  if (!std::filesystem::exists(dir + "/val.txt")) {
-    GTEST_SKIP() << "LabelMeFacade not found at " << dir << " (../shared is absent)";
+  if (!std::filesystem::exists(LabelMeFacadeTestDir() + "/val.txt")) {
+    GTEST_SKIP() << "LabelMeFacade not found at " << LabelMeFacadeTestDir()
+                 << " (../shared is absent)";
   }
   auto segmenter = LoadCommitted();
   ASSERT_NE(segmenter, nullptr);
-  auto stems = ReadSegmentationSplit(dir, "val.txt");
-  ASSERT_TRUE(stems.ok()) << stems.status().ToString();
-  SegmentationConfusion confusion;
-  for (int i = 0; i < 5; ++i) {
-    auto photo = ReadLabelMeFacadePhoto(dir, (*stems)[i]);
-    ASSERT_TRUE(photo.ok()) << photo.status().ToString();
-    auto result = segmenter->Segment(photo->bgr);
-    ASSERT_TRUE(result.ok()) << result.status().ToString();
-    confusion.Add(photo->labels, result->LabelsAt(photo->bgr.size()));
-  }
-  const double facade = confusion.MergedIoU(static_cast<int>(SegClass::kFacade));
-  const double sky = confusion.MergedIoU(static_cast<int>(SegClass::kSky));
-  RecordProperty("facade_iou", std::to_string(facade));
-  RecordProperty("sky_iou", std::to_string(sky));
-  EXPECT_GT(facade, kFacadeFloor) << "sky IoU " << sky;
-  EXPECT_GT(sky, kSkyFloor) << "facade IoU " << facade;
+  ExpectIoUOnFirstValPhotos(*segmenter, 5, kFacadeFloor, kSkyFloor);
 }
 
 }  // namespace

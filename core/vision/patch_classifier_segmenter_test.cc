@@ -12,16 +12,13 @@
 #include <thread>
 
 #include "core/vision/segmentation_data.h"
+#include "core/vision/segmenter_testing.h"
 
 namespace citypose {
 namespace {
 
 std::string CommittedModel() {
   return std::string(CITYPOSE_SOURCE_DIR) + "/" + kDefaultPatchModelRelativePath;
-}
-
-std::string LabelMeFacadeDir() {
-  return std::string(CITYPOSE_SHARED_DATA_DIR) + "/segmentation/labelmefacade";
 }
 
 std::string TempPath(const std::string& name) {
@@ -38,63 +35,27 @@ std::unique_ptr<PatchClassifierSegmenter> LoadCommitted() {
   return segmenter.ok() ? std::move(segmenter).value() : nullptr;
 }
 
-// A street-like picture: blue sky over a textured wall over grey ground.
-cv::Mat StreetLike(cv::Size size) {
-  cv::Mat image(size, CV_8UC3);
-  const int sky_end = size.height / 4, wall_end = size.height * 3 / 4;
-  image.rowRange(0, sky_end).setTo(cv::Scalar(225, 180, 140));
-  image.rowRange(sky_end, wall_end).setTo(cv::Scalar(70, 90, 150));
-  for (int y = sky_end + 10; y < wall_end - 30; y += 60) {
-    for (int x = 20; x < size.width - 40; x += 70) {
-      cv::rectangle(image, cv::Rect(x, y, 35, 40), cv::Scalar(40, 40, 40), cv::FILLED);
-    }
-  }
-  image.rowRange(wall_end, size.height).setTo(cv::Scalar(110, 110, 110));
-  return image;
-}
-
 TEST(PatchClassifierSegmenterTest, CommittedModelLoadsAndPredicts) {
   auto segmenter = LoadCommitted();
   ASSERT_NE(segmenter, nullptr);
   EXPECT_EQ(segmenter->name(), "patch");
   for (cv::Size size : {cv::Size(1024, 768), cv::Size(300, 700)}) {
-    const cv::Mat photo = StreetLike(size);
+    const cv::Mat photo = StreetLikePhoto(size);
     StatusOr<SegmentationResult> result = segmenter->Segment(photo);
     ASSERT_TRUE(result.ok()) << result.status().ToString();
-    EXPECT_EQ(result->input_size, size);
     // The working grid keeps the aspect ratio within a cell.
     const double aspect = static_cast<double>(size.width) / size.height;
     const double working_aspect =
         static_cast<double>(result->working_size.width) / result->working_size.height;
     EXPECT_NEAR(working_aspect, aspect, aspect * 0.1);
-    cv::Mat sum = cv::Mat::zeros(result->working_size, CV_32F);
-    for (const cv::Mat& p : result->probabilities) {
-      ASSERT_EQ(p.size(), result->working_size);
-      ASSERT_EQ(p.type(), CV_32F);
-      sum += p;
-    }
-    double lo = 0.0, hi = 0.0;
-    cv::minMaxLoc(sum, &lo, &hi);
-    EXPECT_NEAR(lo, 1.0, 1e-4);
-    EXPECT_NEAR(hi, 1.0, 1e-4);
-    cv::Mat excess = result->window_probability - result->probability(SegClass::kFacade);
-    cv::minMaxLoc(excess, &lo, &hi);
-    EXPECT_LE(hi, 1e-5) << "p(window) must be part of p(facade)";
-    const cv::Mat labels = result->LabelsAt(size);
-    ASSERT_EQ(labels.size(), size);
-    cv::minMaxLoc(labels, &lo, &hi);
-    EXPECT_LE(hi, 6.0);
-    // Top rows look like sky, bottom rows do not.
-    const cv::Mat sky = result->ProbabilityAt(SegClass::kSky, size);
-    EXPECT_GT(cv::mean(sky.rowRange(0, size.height / 8))[0],
-              cv::mean(sky.rowRange(size.height * 7 / 8, size.height))[0]);
+    ExpectWellFormedStreetSegmentation(*result, size);
   }
 }
 
 TEST(PatchClassifierSegmenterTest, ConcurrentCallsMatchSerial) {
   auto segmenter = LoadCommitted();
   ASSERT_NE(segmenter, nullptr);
-  const cv::Mat photo = StreetLike({640, 480});
+  const cv::Mat photo = StreetLikePhoto({640, 480});
   StatusOr<SegmentationResult> serial = segmenter->Segment(photo);
   ASSERT_TRUE(serial.ok());
   std::vector<StatusOr<SegmentationResult>> results(4, InternalError("not run"));
@@ -378,28 +339,13 @@ constexpr double kSkyFloor = 0.70;
 // Façade IoU on the first val photos. The floor is the figure measured with the committed model
 // on these photos (see the README's table) minus a margin for other OpenCV builds.
 TEST(PatchClassifierSegmenterTest, FacadeIoUOnRealLabelledPhotos) {
-  const std::string dir = LabelMeFacadeDir();
-  if (!std::filesystem::exists(dir + "/val.txt")) {
-    GTEST_SKIP() << "LabelMeFacade not found at " << dir << " (../shared is absent)";
+  if (!std::filesystem::exists(LabelMeFacadeTestDir() + "/val.txt")) {
+    GTEST_SKIP() << "LabelMeFacade not found at " << LabelMeFacadeTestDir()
+                 << " (../shared is absent)";
   }
   auto segmenter = LoadCommitted();
   ASSERT_NE(segmenter, nullptr);
-  auto stems = ReadSegmentationSplit(dir, "val.txt");
-  ASSERT_TRUE(stems.ok()) << stems.status().ToString();
-  SegmentationConfusion confusion;
-  for (int i = 0; i < 5; ++i) {
-    auto photo = ReadLabelMeFacadePhoto(dir, (*stems)[i]);
-    ASSERT_TRUE(photo.ok()) << photo.status().ToString();
-    auto result = segmenter->Segment(photo->bgr);
-    ASSERT_TRUE(result.ok()) << result.status().ToString();
-    confusion.Add(photo->labels, result->LabelsAt(photo->bgr.size()));
-  }
-  const double facade = confusion.MergedIoU(static_cast<int>(SegClass::kFacade));
-  const double sky = confusion.MergedIoU(static_cast<int>(SegClass::kSky));
-  RecordProperty("facade_iou", std::to_string(facade));
-  RecordProperty("sky_iou", std::to_string(sky));
-  EXPECT_GT(facade, kFacadeFloor) << "sky IoU " << sky;
-  EXPECT_GT(sky, kSkyFloor) << "facade IoU " << facade;
+  ExpectIoUOnFirstValPhotos(*segmenter, 5, kFacadeFloor, kSkyFloor);
 }
 
 TEST(RefineClassByColourTest, ThinSkyBetweenFacadesTakesTheSkysColour) {
