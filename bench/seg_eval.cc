@@ -5,7 +5,8 @@
 // the sky errors by their distance from the labelled sky boundary (how much of the sky IoU's gap
 // lies within a few pixels of hand-drawn polygon edges, and how much is whole regions).
 //
-//   citypose-eval-seg [--data DIR] [--model FILE] [--enet-model FILE] [--cnn-model FILE] [--backends patch,cnn,enet]
+//   citypose-eval-seg [--data DIR] [--model FILE] [--enet-model FILE] [--cnn-model FILE]
+//                     [--backends patch,cnn,enet]
 //                     [--limit N] [--enet-limit N] [--timing-runs N] [--per-photo CSV]
 //
 // --per-photo writes one row per photo and backend (IoU of façade, sky, vegetation, ground,
@@ -32,8 +33,8 @@
 
 #include "core/base/allocator.h"
 #include "core/estimate/segmenter_probability.h"
-#include "core/vision/enet_segmenter.h"
 #include "core/vision/cnn_segmenter.h"
+#include "core/vision/enet_segmenter.h"
 #include "core/vision/patch_classifier_segmenter.h"
 #include "core/vision/segmentation_data.h"
 

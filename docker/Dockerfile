@@ -19,9 +19,9 @@ RUN apt-get update -q && apt-get install -y -q --no-install-recommends \
  && rm -rf /var/lib/apt/lists/*
 COPY --from=build /build/server/citypose-server /usr/local/bin/
 COPY --from=build /build/demo-city.citypack /srv/citypose/map.citypack
-COPY models/patch_segmenter.yml.gz /srv/citypose/patch_segmenter.yml.gz
+COPY models/cnn_segmenter.onnx /srv/citypose/cnn_segmenter.onnx
 USER nobody
 EXPOSE 8080
 HEALTHCHECK --interval=10s --timeout=2s CMD curl -fsS http://127.0.0.1:8080/healthz || exit 1
 ENTRYPOINT ["citypose-server", "--listen", "0.0.0.0", "--port", "8080"]
-CMD ["--map", "/srv/citypose/map.citypack", "--facade-model", "/srv/citypose/patch_segmenter.yml.gz"]
+CMD ["--map", "/srv/citypose/map.citypack", "--facade-model", "/srv/citypose/cnn_segmenter.onnx"]

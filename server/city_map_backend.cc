@@ -5,7 +5,7 @@
 #include "core/estimate/segmenter_probability.h"
 #include "core/map/in_memory_tile_source.h"
 #include "core/map/map_pack.h"
-#include "core/vision/patch_classifier_segmenter.h"
+#include "core/vision/cnn_segmenter.h"
 #include "proto/map_file.h"
 
 namespace citypose::server {
@@ -26,7 +26,7 @@ std::string ResolveFacadeModel(const std::string& flag,
   if (flag != "auto") return flag;
   for (const std::string& dir : search_dirs) {
     const std::string path =
-        dir.empty() ? kDefaultPatchModelRelativePath : dir + "/" + kDefaultPatchModelRelativePath;
+        dir.empty() ? kDefaultCnnModelRelativePath : dir + "/" + kDefaultCnnModelRelativePath;
     if (std::ifstream(path).good()) return path;
   }
   return "";

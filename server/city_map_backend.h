@@ -22,7 +22,8 @@ struct CityMapBackendOptions {
 };
 
 // The --facade-model flag of the server and citypose-localize as a model path: "none" -> empty
-// (no classifier), "auto" -> the repository's model (kDefaultPatchModelRelativePath) under the
+// (no classifier), "auto" -> the repository's CNN segmenter (kDefaultCnnModelRelativePath: on
+// the validation renders its answers beat the patch classifier's, README.md) under the
 // first of `search_dirs` that has it ("" = the working directory; empty when none has it),
 // anything else as given.
 std::string ResolveFacadeModel(const std::string& flag,

@@ -11,7 +11,7 @@
 #include <thread>
 
 #include "core/base/allocator.h"
-#include "core/vision/patch_classifier_segmenter.h"
+#include "core/vision/cnn_segmenter.h"
 #include "server/api_keys.h"
 #include "server/city_map_backend.h"
 #include "server/http_server.h"
@@ -57,10 +57,11 @@ int main(int argc, char** argv) {
        "from citypose-mapbuild (read per tile through the cache)")
       ("cache-mb", po::value(&cache_mb)->default_value(cache_mb), "tile cache budget, MiB")
       ("facade-model", po::value(&facade_model)->default_value(facade_model),
-       "patch classifier for p(facade), which the translation stage needs to correct the "
-       "position: a model file, 'auto' (models/patch_segmenter.yml.gz under the working "
+       "segmenter for p(facade), which the translation stage needs to correct the position: a "
+       "model file (.onnx: the CNN segmenter, else the patch classifier, e.g. "
+       "models/patch_segmenter.yml.gz), 'auto' (models/cnn_segmenter.onnx under the working "
        "directory, like --map's default; none if it is not there) or 'none' (positions are kept "
-       "and POSE requests answer ORIENTATION_ONLY, about 70 ms less CPU per request)")
+       "and POSE requests answer ORIENTATION_ONLY, about 100 ms less CPU per request)")
       ("listen", po::value(&options.listen_address)->default_value(options.listen_address),
        "address to bind")
       ("port", po::value(&options.port)->default_value(options.port), "TCP port (0: ephemeral)")
@@ -154,7 +155,7 @@ int main(int argc, char** argv) {
   backend_options.facade_model = citypose::server::ResolveFacadeModel(facade_model, {""});
   if (facade_model == "auto" && backend_options.facade_model.empty()) {
     Log({{"event", "facade_model_not_found"},
-         {"looked_for", citypose::kDefaultPatchModelRelativePath},
+         {"looked_for", citypose::kDefaultCnnModelRelativePath},
          {"effect", "positions are not corrected (ORIENTATION_ONLY); pass --facade-model FILE"}});
   }
   facade_model = backend_options.facade_model.empty() ? "none" : backend_options.facade_model;

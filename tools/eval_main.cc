@@ -48,6 +48,7 @@
 #include "core/map/map_pack.h"
 #include "core/synth/osm_scene_loader.h"
 #include "core/synth/scene_geometry.h"
+#include "core/vision/cnn_segmenter.h"
 #include "core/vision/patch_classifier_segmenter.h"
 #include "proto/map_file.h"
 #include "tools/eval/eval_metrics.h"
@@ -425,6 +426,13 @@ int Run(int argc, char** argv) {
     if (!segmenter.ok()) {
       std::cerr << "citypose-eval: " << segmenter.status().ToString() << "\n";
       return 1;
+    }
+    // The model file decides the backend (CreateSegmenterForTranslation): one that is not the
+    // --facade asked for would be run, and labelled, as the wrong one.
+    if ((*segmenter)->name() != opt.facade) {
+      std::cerr << "citypose-eval: --facade " << opt.facade << " but " << opt.segmenter_model
+                << " is a " << (*segmenter)->name() << " model\n";
+      return 2;
     }
     UseSegmenter(std::move(segmenter).value(), &localizer);
   }

@@ -299,9 +299,10 @@ int Main(int argc, char** argv) {
        "write the photo with the model outline from the sensor pose (red) and from the estimate "
        "(blue), a legend and a map inset (PNG)")
       ("facade-model", po::value(&cli.facade_model)->default_value(cli.facade_model),
-       "patch classifier for p(facade), which the translation stage needs: a model file, 'auto' "
-       "(the server's default: models/patch_segmenter.yml.gz under the working directory, else "
-       "the source tree's) or 'none' (positions are kept, POSE answers ORIENTATION_ONLY)")
+       "segmenter for p(facade), which the translation stage needs: a model file (.onnx: the CNN "
+       "segmenter, else the patch classifier), 'auto' (the server's default: "
+       "models/cnn_segmenter.onnx under the working directory, else the source tree's) or "
+       "'none' (positions are kept, POSE answers ORIENTATION_ONLY)")
       ("pretty", po::bool_switch(&cli.pretty), "indent the JSON");
   // clang-format on
   po::variables_map vm;

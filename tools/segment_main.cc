@@ -1,4 +1,5 @@
-// citypose-segment PHOTO --out LABELS.png [--backend patch|cnn|enet] [--model FILE] [--overlay OUT.jpg]
+// citypose-segment PHOTO --out LABELS.png [--backend patch|cnn|enet] [--model FILE]
+//                  [--overlay OUT.jpg]
 // writes the class-id image of DESIGN.md §4 (uint8: 0 other, 1 façade, 2 sky, 3 roof,
 // 4 vegetation, 5 ground, 6 window) at the photo's size, so any labelled photo can be scored.
 
@@ -52,8 +53,9 @@ int main(int argc, char** argv) {
     segmenter = std::move(created).value();
   } else if (backend == "cnn") {
     CnnSegmenterOptions options;
-    options.model_path =
-        model.empty() ? std::string(CITYPOSE_SOURCE_DIR) + "/" + kDefaultCnnModelRelativePath : model;
+    options.model_path = model.empty()
+                             ? std::string(CITYPOSE_SOURCE_DIR) + "/" + kDefaultCnnModelRelativePath
+                             : model;
     auto created = CnnSegmenter::Create(options);
     if (!created.ok()) {
       std::cerr << "citypose-segment: " << created.status().ToString() << "\n";

@@ -7,7 +7,8 @@ citypose-train-seg uses. The service runs the ONNX file through OpenCV's dnn mod
 Python; this script is only for making the model (see models/README.md for the exact command).
 
 Needs Debian 12's python3-torch (1.13, CPU) and python3-opencv, run with /usr/bin/python3.
-Reproducible from --seed on one machine with the same --threads (CPU kernels only).
+Seeded (--seed) throughout; whether two runs with the same --threads write the same bytes has
+not been checked (models/README.md).
 """
 import argparse
 import os
@@ -44,8 +45,14 @@ MEAN, STD = 0.45, 0.25
 def lmf_label(path):
     rgb = cv2.imread(path, cv2.IMREAD_COLOR)[:, :, ::-1]
     out = np.zeros(rgb.shape[:2], np.uint8)
+    known = np.zeros(rgb.shape[:2], bool)
     for (r, g, b), i in LMF_COLOURS.items():
-        out[(rgb[:, :, 0] == r) & (rgb[:, :, 1] == g) & (rgb[:, :, 2] == b)] = i
+        hit = (rgb[:, :, 0] == r) & (rgb[:, :, 1] == g) & (rgb[:, :, 2] == b)
+        out[hit] = i
+        known |= hit
+    known |= rgb.max(axis=2) == 0  # black: unlabelled ("various"), id 0
+    if not known.all():
+        sys.exit(f'{path}: colours outside the LabelMeFacade palette')  # as segmentation_data.cc
     return out
 
 
@@ -72,7 +79,9 @@ def load_scenes(directory):
         lab = cv2.imread(os.path.join(directory, name), cv2.IMREAD_UNCHANGED)
         if img is None or lab is None or lab.ndim != 2 or img.shape[:2] != lab.shape:
             sys.exit(f'cannot read scene {directory}/{stem}')
-        out.append((stem, img, np.minimum(lab, NUM_IDS - 1)))
+        if lab.max() >= NUM_IDS:
+            sys.exit(f'{directory}/{name}: label ids above {NUM_IDS - 1}')  # as segmentation_data.cc
+        out.append((stem, img, lab))
     if not out:
         sys.exit(f'no scenes (*_label.png) in {directory}')
     return out
@@ -221,6 +230,8 @@ def main():
               f'{elapsed:.0f} s, {eta:.0f} s left', flush=True)
 
     net.eval()
+    # A fixed-shape export: OpenCV's dnn reshapes the net to whatever input it is given (the
+    # service runs it at 256x192 and its transpose), which a dynamic-axes export would not add.
     dummy = torch.zeros(1, 3, args.height, args.width)
     torch.onnx.export(net, dummy, args.out, opset_version=11, input_names=['image'],
                       output_names=['logits'])

@@ -1,8 +1,12 @@
 #include "core/estimate/segmenter_probability.h"
 
+#include <algorithm>
+#include <cctype>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 #include <utility>
+
+#include "core/vision/cnn_segmenter.h"
 
 namespace citypose {
 
@@ -79,9 +83,10 @@ StatusOr<std::shared_ptr<const Segmenter>> CreatePatchClassifierForTranslation(
 
 StatusOr<std::shared_ptr<const Segmenter>> CreateSegmenterForTranslation(
     const std::string& model_path) {
-  const std::string suffix = ".onnx";
-  if (model_path.size() >= suffix.size() &&
-      model_path.compare(model_path.size() - suffix.size(), suffix.size(), suffix) == 0) {
+  std::string lower = model_path;
+  std::transform(lower.begin(), lower.end(), lower.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  if (lower.ends_with(".onnx")) {
     CnnSegmenterOptions options;
     options.model_path = model_path;
     StatusOr<std::unique_ptr<CnnSegmenter>> segmenter = CnnSegmenter::Create(options);
@@ -110,24 +115,24 @@ TranslationConfidenceCalibration PatchClassifierConfidenceCalibration() {
 TranslationConfidenceCalibration CnnSegmenterConfidenceCalibration() {
   TranslationConfidenceCalibration c;
   // citypose-fit-confidence on the patch classifier's 350 fitting renders (models/README.md),
-  // the CNN served at 256x192: 296 most likely positions within 2 m; at 0.5 there 302
-  // localized, 72.9 / 83.7 / 88.3 % of the answers within 1 / 2 / 4 m, 0.3 % worse than the
-  // sensor (the patch classifier on the same renders: 306, 70.9 / 83.4 / 88.6 %, 1.1 %). The
-  // gate is picked by the patch classifier's rule (the lowest with at most 1 % of the answers
-  // worse than the sensor by more than 1 m) on the 400 validation scenes: at 0.5, 67.0 / 76.5 /
-  // 82.2 % within 1 / 2 / 4 m, 1.0 % (2.0 % by any amount); at 0.4, 68.0 / 78.0 / 84.0 % and
-  // 1.8 %.
-  c.weights = {-0.697, 1.325, 0.073, -0.282, -0.964, -0.522, 0.233};
-  c.min_confidence = 0.5;
+  // the CNN served at 256x192 with the residual tilt step: 302 most likely positions within
+  // 2 m; at 0.5 there 308 localized, 74.9 / 84.9 / 89.7 % of the answers within 1 / 2 / 4 m,
+  // 0.9 % worse than the sensor (the patch classifier on the same renders: 306, 70.9 / 83.4 /
+  // 88.6 %, 1.1 %). The gate is picked by the patch classifier's rule (the lowest with at most
+  // 1 % of the answers worse than the sensor by more than 1 m) on the 400 validation scenes, from
+  // the fit tool's gate table: at 0.4, 71.5 / 79.8 / 85.2 % within 1 / 2 / 4 m, 1.0 % (2.2 % by
+  // any amount); at 0.5, 70.8 / 78.2 / 84.2 % and 0.5 %; at 0.3, 2.2 %.
+  c.weights = {-1.513, 1.467, 0.240, -0.471, -0.890, -0.366, 0.388};
+  c.min_confidence = 0.4;
   return c;
 }
 
 PositionUncertaintyCalibration CnnSegmenterUncertaintyCalibration() {
-  // The same fit: of the 296 most likely positions within 2 m, 63.5 / 85.8 / 95.6 % inside
+  // The same fit: of the 302 most likely positions within 2 m, 66.2 / 87.4 / 93.7 % inside
   // their 1 / 2 / 3-sigma ellipses.
   PositionUncertaintyCalibration c;
-  c.temperature = 3652.0;
-  c.floor_m = 0.25;
+  c.temperature = 2054.0;
+  c.floor_m = 0.30;
   return c;
 }
 
@@ -177,13 +182,15 @@ void UseSegmenter(std::shared_ptr<const Segmenter> segmenter, LocalizerOptions* 
   if (segmenter != nullptr && segmenter->name() == "cnn") {
     options->translation.confidence = CnnSegmenterConfidenceCalibration();
     options->translation.uncertainty = CnnSegmenterUncertaintyCalibration();
-    // The residual pitch and roll step is off for it too. The 4 validation sets pooled
-    // (citypose-eval-translation, most likely position at the true rotation within 1 / 2 / 4 m,
-    // the CNN at 192x144 with its maps snapped to edges at 2x): 73.2 / 84.2 / 88.0 % off against
-    // 70.8 / 83.0 / 90.0 % with the 0.3 deg step. Its wall feet are not the patch classifier's:
-    // at 256x192, a below-horizon weight of 0.5 gave 76.0 / 87.2 / 91.0 % against 77.2 / 87.8 /
-    // 90.5 % at the default 1.0, so it keeps the default.
-    options->translation.refine_tilt_step_deg = 0.0;
+    // It keeps the residual pitch and roll step (0.3 deg), unlike the patch classifier: on the
+    // 4 validation sets pooled (citypose-eval-translation --segmenter models/cnn_segmenter.onnx;
+    // true rotation, most likely position / Localize() answers within 1 / 2 / 4 m), on
+    // 75.2 / 85.0 / 90.2 and 70.5 / 79.0 / 84.8 %, off 77.2 / 87.8 / 90.5 and 67.2 / 77.2 /
+    // 83.2 % (the answers, both, at the confidence fitted with the step off; refitted with it,
+    // above, 71.2 / 79.8 / 85.8 %). Its wall feet are not
+    // the patch classifier's either: with the step off, a below-horizon weight of 0.5 gave
+    // 76.0 / 87.2 / 91.0 % at the true rotation against 77.2 / 87.8 / 90.5 % at the default 1.0,
+    // so it keeps the default.
   }
   options->facade_probability =
       MakeSegmenterProbabilityProvider(std::move(segmenter), probability_options);

@@ -16,7 +16,6 @@
 #include "core/estimate/localizer.h"
 #include "core/estimate/position_uncertainty.h"
 #include "core/estimate/translation.h"
-#include "core/vision/cnn_segmenter.h"
 #include "core/vision/patch_classifier_segmenter.h"
 #include "core/vision/segmenter.h"
 
@@ -81,8 +80,9 @@ TranslationConfidenceCalibration CnnSegmenterConfidenceCalibration();
 PositionUncertaintyCalibration CnnSegmenterUncertaintyCalibration();
 
 // Configures `options` to run `segmenter` for the translation stage: the provider above, and
-// what is known of that kind of segmenter ("patch": the confidence and ellipse calibrations above
-// and a below-horizon weight of 0.3 for its noisy wall feet; others keep the options as they are).
+// what is known of that kind of segmenter ("patch": the confidence and ellipse calibrations above,
+// a below-horizon weight of 0.3 for its noisy wall feet and no residual tilt step; "cnn": its own
+// calibrations; others keep the options as they are).
 // The server, citypose-eval and the benchmarks all call this, so they answer alike.
 void UseSegmenter(std::shared_ptr<const Segmenter> segmenter, LocalizerOptions* options,
                   const SegmenterProbabilityOptions& probability_options = {});

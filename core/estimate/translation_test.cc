@@ -872,7 +872,7 @@ class FlatSegmenter final : public Segmenter {
   std::string name_;
 };
 
-TEST(SegmenterProbabilityTest, UseSegmenterTunesTheTranslationForThePatchClassifierOnly) {
+TEST(SegmenterProbabilityTest, UseSegmenterTunesTheTranslationForTheKnownSegmentersOnly) {
   const LocalizerOptions defaults;
   LocalizerOptions patch;
   UseSegmenter(std::make_shared<FlatSegmenter>("patch"), &patch);
@@ -885,6 +885,18 @@ TEST(SegmenterProbabilityTest, UseSegmenterTunesTheTranslationForThePatchClassif
   StatusOr<FacadeProbabilityMap> p = patch.facade_probability(cv::Mat(30, 40, CV_8UC3));
   ASSERT_TRUE(p.ok()) << p.status().ToString();
   EXPECT_EQ(p->facade.size(), cv::Size(40, 30));
+
+  LocalizerOptions cnn;
+  UseSegmenter(std::make_shared<FlatSegmenter>("cnn"), &cnn);
+  ASSERT_TRUE(static_cast<bool>(cnn.facade_probability));
+  EXPECT_EQ(cnn.translation.refine_tilt_step_deg, defaults.translation.refine_tilt_step_deg);
+  EXPECT_EQ(cnn.translation.scorer.below_horizon_weight,
+            defaults.translation.scorer.below_horizon_weight);
+  EXPECT_EQ(cnn.translation.confidence.weights, CnnSegmenterConfidenceCalibration().weights);
+  EXPECT_NE(cnn.translation.confidence.weights, PatchClassifierConfidenceCalibration().weights);
+  EXPECT_EQ(cnn.translation.uncertainty.temperature,
+            CnnSegmenterUncertaintyCalibration().temperature);
+  EXPECT_TRUE(cnn.IsValid(&error)) << error;
 
   LocalizerOptions other;
   UseSegmenter(std::make_shared<FlatSegmenter>("enet"), &other);

@@ -70,7 +70,8 @@ bool CnnSegmenterOptions::IsValid(std::string* error) const {
 StatusOr<std::unique_ptr<CnnSegmenter>> CnnSegmenter::Create(const CnnSegmenterOptions& options) {
   std::string error;
   if (!options.IsValid(&error)) return InvalidArgumentError(error);
-  if (!std::filesystem::exists(options.model_path)) {
+  std::error_code exists_error;
+  if (!std::filesystem::exists(options.model_path, exists_error)) {
     return NotFoundError("CNN segmenter model " + options.model_path + " does not exist");
   }
   std::unique_ptr<CnnSegmenter> segmenter(new CnnSegmenter());
@@ -112,39 +113,43 @@ StatusOr<SegmentationResult> CnnSegmenter::Segment(const cv::Mat& bgr) const {
     // The trainer resizes with INTER_AREA (blobFromImage would use bilinear) and normalises
     // (x / 255 - mean) / std = (x - 255 mean) / (255 std).
     cv::Mat small;
-    cv::resize(colour, small, size, 0, 0,
-               size.area() < colour.size().area() ? cv::INTER_AREA : cv::INTER_LINEAR);
+    cv::resize(colour, small, size, 0, 0, cv::INTER_AREA);
     const double mean = 255.0 * options_.mean;
     const cv::Mat blob = cv::dnn::blobFromImage(small, 1.0 / (255.0 * options_.stddev), cv::Size(),
                                                 cv::Scalar(mean, mean, mean), /*swapRB=*/true,
                                                 /*crop=*/false);
-    net = impl_->Take(orientation);
-    net->setInput(blob);
-    const cv::Mat scores = net->forward();
-    if (scores.dims != 4 || scores.size[0] != 1 || scores.size[1] != kCnnOutputs ||
-        scores.size[2] != size.height || scores.size[3] != size.width) {
-      return InternalError("CNN segmenter output is not 1 x 7 x H x W at the input's size");
-    }
     const int h = size.height, w = size.width;
     std::array<cv::Mat, kCnnOutputs> maps;  // softmax of the logits, per label id
     for (cv::Mat& m : maps) m.create(h, w, CV_32F);
-    const float* data = scores.ptr<float>();
-    const size_t plane = static_cast<size_t>(h) * w;
-    for (int y = 0; y < h; ++y) {
-      std::array<float*, kCnnOutputs> out;
-      for (int c = 0; c < kCnnOutputs; ++c) out[c] = maps[c].ptr<float>(y);
-      for (int x = 0; x < w; ++x) {
-        const size_t i = static_cast<size_t>(y) * w + x;
-        float max_logit = data[i];
-        for (int c = 1; c < kCnnOutputs; ++c) max_logit = std::max(max_logit, data[c * plane + i]);
-        std::array<float, kCnnOutputs> e;
-        float sum = 0.0f;
-        for (int c = 0; c < kCnnOutputs; ++c) {
-          e[c] = std::exp(data[c * plane + i] - max_logit);
-          sum += e[c];
+    net = impl_->Take(orientation);
+    net->setInput(blob);
+    {
+      // `scores` is the net's own output buffer: read it before the net goes back to the pool.
+      const cv::Mat scores = net->forward();
+      if (scores.dims != 4 || scores.size[0] != 1 || scores.size[1] != kCnnOutputs ||
+          scores.size[2] != size.height || scores.size[3] != size.width) {
+        return InternalError("CNN segmenter output is not 1 x 7 x H x W at the input's size");
+      }
+      const float* data = scores.ptr<float>();
+      const size_t plane = static_cast<size_t>(h) * w;
+      for (int y = 0; y < h; ++y) {
+        std::array<float*, kCnnOutputs> out;
+        for (int c = 0; c < kCnnOutputs; ++c) out[c] = maps[c].ptr<float>(y);
+        for (int x = 0; x < w; ++x) {
+          const size_t i = static_cast<size_t>(y) * w + x;
+          float max_logit = data[i];
+          for (int c = 1; c < kCnnOutputs; ++c) {
+            max_logit = std::max(max_logit, data[c * plane + i]);
+          }
+          std::array<float, kCnnOutputs> e;
+          float sum = 0.0f;
+          for (int c = 0; c < kCnnOutputs; ++c) {
+            e[c] = std::exp(data[c * plane + i] - max_logit);
+            sum += e[c];
+          }
+          const float inv = 1.0f / sum;
+          for (int c = 0; c < kCnnOutputs; ++c) out[c][x] = e[c] * inv;
         }
-        const float inv = 1.0f / sum;
-        for (int c = 0; c < kCnnOutputs; ++c) out[c][x] = e[c] * inv;
       }
     }
     impl_->Give(orientation, std::move(net));
@@ -158,7 +163,7 @@ StatusOr<SegmentationResult> CnnSegmenter::Segment(const cv::Mat& bgr) const {
     result.window_probability = maps[window];
     result.labels = ArgmaxLabels(result.probabilities, result.window_probability);
     return result;
-  } catch (const cv::Exception& e) {
+  } catch (const std::exception& e) {  // cv::Exception, or std::bad_alloc on a huge photo
     // A net that threw may hold a half-run state: it is dropped, not returned to the pool.
     return InternalError(std::string("CNN segmentation failed: ") + e.what());
   }

@@ -35,7 +35,8 @@ struct CnnSegmenterOptions {
 
 // Thread-safe as the Segmenter contract asks: cv::dnn::Net::forward mutates the net, so each
 // concurrent call takes a net of its own from a pool (grown on demand, one per caller at most
-// at a time), and no call waits for another's forward pass.
+// at a time), and no call waits for another's forward pass. Create leaves one net per
+// orientation in the pool; a call that finds none idle parses the model for a new one first.
 class CnnSegmenter final : public Segmenter {
  public:
   // NotFound when the model is missing; DataLoss when OpenCV cannot read it or a trial forward

@@ -46,7 +46,8 @@ TEST(CnnSegmenterTest, CommittedModelLoadsAndPredictsBothOrientations) {
     ASSERT_TRUE(result.ok()) << result.status().ToString();
     EXPECT_EQ(result->working_size,
               size.width >= size.height ? cv::Size(256, 192) : cv::Size(192, 256));
-    ExpectWellFormedStreetSegmentation(*result, size);
+    SCOPED_TRACE(std::to_string(size.width) + "x" + std::to_string(size.height));
+    ASSERT_NO_FATAL_FAILURE(ExpectWellFormedStreetSegmentation(*result, size));
   }
 }
 

@@ -48,7 +48,8 @@ TEST(PatchClassifierSegmenterTest, CommittedModelLoadsAndPredicts) {
     const double working_aspect =
         static_cast<double>(result->working_size.width) / result->working_size.height;
     EXPECT_NEAR(working_aspect, aspect, aspect * 0.1);
-    ExpectWellFormedStreetSegmentation(*result, size);
+    SCOPED_TRACE(std::to_string(size.width) + "x" + std::to_string(size.height));
+    ASSERT_NO_FATAL_FAILURE(ExpectWellFormedStreetSegmentation(*result, size));
   }
 }
 

@@ -72,8 +72,10 @@ inline void ExpectIoUOnFirstValPhotos(const Segmenter& segmenter, int count, dou
   const std::string dir = LabelMeFacadeTestDir();
   StatusOr<std::vector<std::string>> stems = ReadSegmentationSplit(dir, "val.txt");
   ASSERT_TRUE(stems.ok()) << stems.status().ToString();
+  ASSERT_GE(static_cast<int>(stems->size()), count);
   SegmentationConfusion confusion;
-  for (int i = 0; i < count && i < static_cast<int>(stems->size()); ++i) {
+  for (int i = 0; i < count; ++i) {
+    SCOPED_TRACE((*stems)[i]);
     StatusOr<LabelledPhoto> photo = ReadLabelMeFacadePhoto(dir, (*stems)[i]);
     ASSERT_TRUE(photo.ok()) << photo.status().ToString();
     StatusOr<SegmentationResult> result = segmenter.Segment(photo->bgr);

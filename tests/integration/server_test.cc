@@ -17,7 +17,7 @@
 
 #include "citypose/v1/localize.pb.h"
 #include "core/map/map_pack.h"
-#include "core/vision/patch_classifier_segmenter.h"
+#include "core/vision/cnn_segmenter.h"
 #include "proto/localize_codec.h"
 #include "proto/map_file.h"
 #include "server/city_map_backend.h"
@@ -792,12 +792,12 @@ TEST_F(ServerTest, ShutdownCancelsWhatOutlivesTheDrain) {
 TEST(ResolveFacadeModelTest, NoneAutoAndAPath) {
   EXPECT_EQ(ResolveFacadeModel("none", {""}), "");
   EXPECT_EQ(ResolveFacadeModel("/some/model.yml.gz", {}), "/some/model.yml.gz");
-  // auto: the first directory that has models/patch_segmenter.yml.gz, else nothing.
+  // auto: the first directory that has models/cnn_segmenter.onnx, else nothing.
   const std::string missing =
       ::testing::TempDir() + "/citypose_no_models_" + std::to_string(::getpid());
   EXPECT_EQ(ResolveFacadeModel("auto", {missing}), "");
   EXPECT_EQ(ResolveFacadeModel("auto", {missing, CITYPOSE_SOURCE_DIR}),
-            std::string(CITYPOSE_SOURCE_DIR) + "/" + kDefaultPatchModelRelativePath);
+            std::string(CITYPOSE_SOURCE_DIR) + "/" + kDefaultCnnModelRelativePath);
 }
 
 TEST(ServerMapPackTest, AMapPackServesTheSameCity) {
