@@ -16,7 +16,8 @@ namespace citypose::server {
 struct CityMapBackendOptions {
   size_t cache_bytes = size_t{256} << 20;
   LocalizerOptions localizer;
-  // The patch classifier (core/vision) whose p(facade) the translation stage scores with.
+  // The segmenter model (.onnx: the CNN segmenter, else the patch classifier; core/vision) whose
+  // p(facade) the translation stage scores with.
   // Empty: none, so kPose requests keep the sensor position (ORIENTATION_ONLY at best).
   std::string facade_model;
 };

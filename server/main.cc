@@ -61,7 +61,7 @@ int main(int argc, char** argv) {
        "model file (.onnx: the CNN segmenter, else the patch classifier, e.g. "
        "models/patch_segmenter.yml.gz), 'auto' (models/cnn_segmenter.onnx under the working "
        "directory, like --map's default; none if it is not there) or 'none' (positions are kept "
-       "and POSE requests answer ORIENTATION_ONLY, about 100 ms less CPU per request)")
+       "and POSE requests answer ORIENTATION_ONLY, about 90 ms less CPU per request)")
       ("listen", po::value(&options.listen_address)->default_value(options.listen_address),
        "address to bind")
       ("port", po::value(&options.port)->default_value(options.port), "TCP port (0: ephemeral)")

@@ -195,7 +195,7 @@ int Run(const CliOptions& cli) {
 
   server::CityMapBackendOptions backend_options;
   // As the server's auto (under the working directory), then the source tree's, so the tool
-  // also finds the repository's classifier when run from a build directory.
+  // also finds the repository's CNN segmenter when run from a build directory.
   backend_options.facade_model =
       server::ResolveFacadeModel(cli.facade_model, {"", CITYPOSE_SOURCE_DIR});
   const std::string facade_model =

@@ -186,11 +186,11 @@ void UseSegmenter(std::shared_ptr<const Segmenter> segmenter, LocalizerOptions* 
     // 4 validation sets pooled (citypose-eval-translation --segmenter models/cnn_segmenter.onnx;
     // true rotation, most likely position / Localize() answers within 1 / 2 / 4 m), on
     // 75.2 / 85.0 / 90.2 and 70.5 / 79.0 / 84.8 %, off 77.2 / 87.8 / 90.5 and 67.2 / 77.2 /
-    // 83.2 % (the answers, both, at the confidence fitted with the step off; refitted with it,
-    // above, 71.2 / 79.8 / 85.8 %). Its wall feet are not
-    // the patch classifier's either: with the step off, a below-horizon weight of 0.5 gave
-    // 76.0 / 87.2 / 91.0 % at the true rotation against 77.2 / 87.8 / 90.5 % at the default 1.0,
-    // so it keeps the default.
+    // 83.2 % (the answers, both, at the confidence fitted with the step off; refitted with it:
+    // 71.5 / 79.8 / 85.2 % in the fit tool's gate table above, 71.8 / 80.8 / 86.5 % in
+    // citypose-eval's own run). Its wall feet are not the patch classifier's either: with the
+    // step off, a below-horizon weight of 0.5 gave 76.0 / 87.2 / 91.0 % at the true rotation
+    // against 77.2 / 87.8 / 90.5 % at the default 1.0, so it keeps the default.
   }
   options->facade_probability =
       MakeSegmenterProbabilityProvider(std::move(segmenter), probability_options);

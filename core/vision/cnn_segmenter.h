@@ -23,8 +23,10 @@ struct CnnSegmenterOptions {
   // The net's input for landscape photos (portrait ones get it transposed); sides multiples of
   // 16 for its four poolings. Keep it within the scales the model was trained at (the trainer's
   // crops come from the image at 0.9-1.5 times --width x --height: 192x144 for the shipped
-  // file). 256x192 is what the shipped file measured best at for positions, for about 40 ms a
-  // photo (320x240: no better, 60 ms; models/README.md).
+  // file). 256x192 is what the shipped file measured best at for the answers (with the tilt
+  // step off; 320x240 was no better and took 61.5 against 37.6 ms of segmentation in the same
+  // citypose-eval-translation runs; inside Localize(), one thread, 22.9 ms at the median;
+  // models/README.md).
   cv::Size input_size = {256, 192};
   // Input normalisation of the trainer (train_cnn_seg.py MEAN, STD): (x / 255 - mean) / std.
   double mean = 0.45;
