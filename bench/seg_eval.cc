@@ -180,8 +180,8 @@ int main(int argc, char** argv) {
   desc.add_options()("help,h", "this help")("data", po::value(&data_dir),
                                             "LabelMeFacade directory")("model", po::value(&model),
                                                                        "patch segmenter model")(
-      "enet-model", po::value(&enet_model), "ENet Torch7 model")(
-      "cnn-model", po::value(&cnn_model), "CNN segmenter ONNX model")(
+      "enet-model", po::value(&enet_model), "ENet Torch7 model")("cnn-model", po::value(&cnn_model),
+                                                                 "CNN segmenter ONNX model")(
       "backends", po::value(&backends), "comma-separated: patch, cnn, enet")(
       "limit", po::value(&limit), "score only the first N val photos (0 = all 400)")(
       "enet-limit", po::value(&enet_limit),
@@ -232,6 +232,8 @@ int main(int argc, char** argv) {
   std::vector<int> photo_limits;
   std::stringstream list(backends);
   for (std::string b; std::getline(list, b, ',');) {
+    StatusOr<std::unique_ptr<Segmenter>> created = InternalError("no backend");
+    int photo_limit = static_cast<int>(stems->size());
     if (b == "patch") {
       PatchClassifierOptions options;
       options.model_path = model;
@@ -240,38 +242,30 @@ int main(int argc, char** argv) {
       options.edge_refinement_eps = refine_eps;
       options.sky_colour_power = sky_power;
       options.vegetation_colour_power = vegetation_power;
-      auto s = PatchClassifierSegmenter::Create(options);
-      if (!s.ok()) {
-        std::cerr << "citypose-eval-seg: " << s.status().ToString() << "\n";
-        return 1;
-      }
-      segmenters.push_back(std::move(s).value());
-      photo_limits.push_back(static_cast<int>(stems->size()));
+      created = AsSegmenter(PatchClassifierSegmenter::Create(options));
     } else if (b == "cnn") {
       CnnSegmenterOptions options;
       options.model_path = cnn_model;
-      auto s = CnnSegmenter::Create(options);
-      if (!s.ok()) {
-        std::cerr << "citypose-eval-seg: " << s.status().ToString() << "\n";
-        return 1;
-      }
-      segmenters.push_back(std::move(s).value());
-      photo_limits.push_back(static_cast<int>(stems->size()));
+      created = AsSegmenter(CnnSegmenter::Create(options));
     } else if (b == "enet") {
       EnetOptions options;
       options.model_path = enet_model;
-      auto s = EnetSegmenter::Create(options);
-      if (!s.ok()) {
-        std::cerr << "citypose-eval-seg: skipping enet: " << s.status().ToString() << "\n";
+      created = AsSegmenter(EnetSegmenter::Create(options));
+      if (!created.ok()) {  // the peer lives in ../shared: skipped, not fatal, when absent
+        std::cerr << "citypose-eval-seg: skipping enet: " << created.status().ToString() << "\n";
         continue;
       }
-      segmenters.push_back(std::move(s).value());
-      photo_limits.push_back(enet_limit > 0 ? std::min<int>(enet_limit, stems->size())
-                                            : static_cast<int>(stems->size()));
+      if (enet_limit > 0) photo_limit = std::min(enet_limit, photo_limit);
     } else {
       std::cerr << "citypose-eval-seg: unknown backend '" << b << "'\n";
       return 2;
     }
+    if (!created.ok()) {
+      std::cerr << "citypose-eval-seg: " << created.status().ToString() << "\n";
+      return 1;
+    }
+    segmenters.push_back(std::move(created).value());
+    photo_limits.push_back(photo_limit);
   }
 
   std::ofstream per_photo;

@@ -30,8 +30,8 @@ int main(int argc, char** argv) {
       "backend", po::value(&backend)->default_value("patch"), "patch | cnn | enet")(
       "model", po::value(&model),
       "model file (default: the repository's models/patch_segmenter.yml.gz or "
-      "models/cnn_segmenter.onnx, or the shared ENet)")(
-      "overlay", po::value(&overlay), "also write a colour overlay (JPEG/PNG)");
+      "models/cnn_segmenter.onnx, or the shared ENet)")("overlay", po::value(&overlay),
+                                                        "also write a colour overlay (JPEG/PNG)");
   po::positional_options_description positional;
   positional.add("photo", 1);
   po::variables_map vm;
@@ -39,44 +39,32 @@ int main(int argc, char** argv) {
           citypose::ParseCommandLine("citypose-segment", argc, argv, desc, desc, positional, &vm)) {
     return *exit_code;
   }
-  std::unique_ptr<Segmenter> segmenter;
+  // --model, or the backend's shipped model.
+  auto model_or = [&model](const std::string& shipped) {
+    return model.empty() ? std::string(CITYPOSE_SOURCE_DIR) + "/" + shipped : model;
+  };
+  StatusOr<std::unique_ptr<Segmenter>> created = InternalError("no backend");
   if (backend == "patch") {
     PatchClassifierOptions options;
-    options.model_path =
-        model.empty() ? std::string(CITYPOSE_SOURCE_DIR) + "/" + kDefaultPatchModelRelativePath
-                      : model;
-    auto created = PatchClassifierSegmenter::Create(options);
-    if (!created.ok()) {
-      std::cerr << "citypose-segment: " << created.status().ToString() << "\n";
-      return 1;
-    }
-    segmenter = std::move(created).value();
+    options.model_path = model_or(kDefaultPatchModelRelativePath);
+    created = AsSegmenter(PatchClassifierSegmenter::Create(options));
   } else if (backend == "cnn") {
     CnnSegmenterOptions options;
-    options.model_path = model.empty()
-                             ? std::string(CITYPOSE_SOURCE_DIR) + "/" + kDefaultCnnModelRelativePath
-                             : model;
-    auto created = CnnSegmenter::Create(options);
-    if (!created.ok()) {
-      std::cerr << "citypose-segment: " << created.status().ToString() << "\n";
-      return 1;
-    }
-    segmenter = std::move(created).value();
+    options.model_path = model_or(kDefaultCnnModelRelativePath);
+    created = AsSegmenter(CnnSegmenter::Create(options));
   } else if (backend == "enet") {
     EnetOptions options;
-    options.model_path = model.empty() ? std::string(CITYPOSE_SOURCE_DIR) +
-                                             "/../shared/data/models/enet-cityscapes/enet-model.net"
-                                       : model;
-    auto created = EnetSegmenter::Create(options);
-    if (!created.ok()) {
-      std::cerr << "citypose-segment: " << created.status().ToString() << "\n";
-      return 1;
-    }
-    segmenter = std::move(created).value();
+    options.model_path = model_or("../shared/data/models/enet-cityscapes/enet-model.net");
+    created = AsSegmenter(EnetSegmenter::Create(options));
   } else {
     std::cerr << "citypose-segment: --backend must be patch, cnn or enet\n";
     return 2;
   }
+  if (!created.ok()) {
+    std::cerr << "citypose-segment: " << created.status().ToString() << "\n";
+    return 1;
+  }
+  std::unique_ptr<Segmenter> segmenter = std::move(created).value();
   cv::Mat photo;
   try {
     photo = cv::imread(photo_path, cv::IMREAD_COLOR);

@@ -22,12 +22,6 @@ std::string CommittedModel() {
   return std::string(CITYPOSE_SOURCE_DIR) + "/" + kDefaultCnnModelRelativePath;
 }
 
-std::string TempPath(const std::string& name) {
-  return (std::filesystem::temp_directory_path() /
-          ("citypose_cnn_test_" + std::to_string(::getpid()) + "_" + name))
-      .string();
-}
-
 std::unique_ptr<CnnSegmenter> LoadCommitted() {
   CnnSegmenterOptions options;
   options.model_path = CommittedModel();
@@ -105,7 +99,7 @@ TEST(CnnSegmenterTest, MissingOrBadModelsAreClearErrorsAtStartUp) {
   std::ifstream in(CommittedModel(), std::ios::binary);
   const std::string bytes((std::istreambuf_iterator<char>(in)), {});
   ASSERT_GT(bytes.size(), 1000u);
-  const std::string text = TempPath("text.onnx"), cut = TempPath("cut.onnx");
+  const std::string text = SegmenterTestTempPath("text.onnx"), cut = SegmenterTestTempPath("cut.onnx");
   std::ofstream(text) << "not an onnx model\n";
   std::ofstream(cut, std::ios::binary) << bytes.substr(0, bytes.size() / 2);
   for (const std::string& path : {text, cut}) {

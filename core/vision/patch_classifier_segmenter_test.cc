@@ -21,12 +21,6 @@ std::string CommittedModel() {
   return std::string(CITYPOSE_SOURCE_DIR) + "/" + kDefaultPatchModelRelativePath;
 }
 
-std::string TempPath(const std::string& name) {
-  return (std::filesystem::temp_directory_path() /
-          ("citypose_seg_test_" + std::to_string(::getpid()) + "_" + name))
-      .string();
-}
-
 std::unique_ptr<PatchClassifierSegmenter> LoadCommitted() {
   PatchClassifierOptions options;
   options.model_path = CommittedModel();
@@ -81,7 +75,7 @@ TEST(PatchClassifierSegmenterTest, RejectsBadImages) {
 
 TEST(PatchClassifierSegmenterTest, MissingModelIsAClearError) {
   PatchClassifierOptions options;
-  options.model_path = TempPath("no-such-model.yml.gz");
+  options.model_path = SegmenterTestTempPath("no-such-model.yml.gz");
   auto segmenter = PatchClassifierSegmenter::Create(options);
   ASSERT_FALSE(segmenter.ok());
   EXPECT_EQ(segmenter.status().code(), StatusCode::kNotFound);
@@ -134,7 +128,7 @@ TEST(PatchClassifierSegmenterTest, CorruptedModelsAreClearErrors) {
            "temperature: 1.0\nvote_floor: 0.01\n"},
   };
   for (const Case& c : cases) {
-    const std::string path = TempPath(c.name);
+    const std::string path = SegmenterTestTempPath(c.name);
     auto segmenter = LoadModelText(path, c.content, {});
     EXPECT_FALSE(segmenter.ok()) << c.name;
     if (!segmenter.ok()) {
@@ -222,7 +216,7 @@ TEST(PatchClassifierSegmenterTest, ContextStageLoadsAndIsChecked) {
   options.sky_colour_power = 0.0;
   options.vegetation_colour_power = 0.0;
   for (const Case& c : cases) {
-    const std::string path = TempPath(c.name);
+    const std::string path = SegmenterTestTempPath(c.name);
     auto segmenter = LoadModelText(path, c.content, options);
     if (!c.loads) {
       ASSERT_FALSE(segmenter.ok()) << c.name;

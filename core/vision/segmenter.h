@@ -9,9 +9,11 @@
 
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <opencv2/core/mat.hpp>
 #include <span>
 #include <string>
+#include <utility>
 
 #include "core/base/status.h"
 
@@ -76,6 +78,16 @@ void SnapProbabilitiesToEdges(const cv::Mat& guide_bgr, int radius, double eps,
 cv::Vec3b SegClassColor(int label_id);
 // Blends the label colours over the photo (alpha in [0, 1]); both must have the same size.
 cv::Mat DrawSegmentationOverlay(const cv::Mat& bgr, const cv::Mat& labels, double alpha = 0.5);
+
+class Segmenter;
+
+// A backend's Create result as the interface, for callers that pick among backends: one error
+// path instead of one per backend.
+template <typename Backend>
+StatusOr<std::unique_ptr<Segmenter>> AsSegmenter(StatusOr<std::unique_ptr<Backend>> created) {
+  if (!created.ok()) return created.status();
+  return std::unique_ptr<Segmenter>(std::move(created).value());
+}
 
 // Thread-safe: Segment is const and keeps no per-call state, so the server's workers share one
 // instance. Accepts 8-bit BGR (or grey / BGRA) photos of any size and aspect; InvalidArgument for

@@ -5,7 +5,9 @@
 // LabelMeFacade val photos.
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
+#include <filesystem>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 #include <string>
@@ -57,6 +59,13 @@ inline void ExpectWellFormedStreetSegmentation(const SegmentationResult& result,
   const cv::Mat sky = result.ProbabilityAt(SegClass::kSky, size);
   EXPECT_GT(cv::mean(sky.rowRange(0, size.height / 8))[0],
             cv::mean(sky.rowRange(size.height * 7 / 8, size.height))[0]);
+}
+
+// A per-process path in the temporary directory for a test's own files (damaged models, ...).
+inline std::string SegmenterTestTempPath(const std::string& name) {
+  return (std::filesystem::temp_directory_path() /
+          ("citypose_seg_test_" + std::to_string(::getpid()) + "_" + name))
+      .string();
 }
 
 // The shared LabelMeFacade folder (skip the test when it is absent).
